@@ -1,0 +1,92 @@
+"""The ``flightlog`` command: ``main(argv) -> int``.
+
+Each subcommand lives in ``flightlog/commands/<name>.py`` with two functions,
+``add_parser(subparsers)`` and ``run(args) -> int``, and calls library functions only.
+Errors become one line on stderr naming the file and the problem; ``--debug`` shows the
+traceback. Exit codes: 0 ok, 1 unreadable input or failed analysis, 2 usage error,
+3 a batch where some logs failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+import traceback
+
+from flightlog.errors import FlightLogError, UsageError
+
+#: subcommand name -> module under flightlog.commands (imported only when present)
+COMMANDS = ("info", "export", "metrics", "simulate", "replay", "report", "batch", "compare")
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises instead of exiting, so main() owns every exit code."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from flightlog import __version__
+
+    parser = _Parser(prog="flightlog", description="ArduPilot flight logs into controller-tracking evidence.")
+    parser.add_argument("--version", action="version", version=f"flightlog {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logging")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"flightlog.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"flightlog.commands.{name}":
+                raise
+            continue
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]  # accepted anywhere on the line
+    logging.basicConfig(level=logging.DEBUG if debug else logging.WARNING, format="flightlog: %(message)s")
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "command", None):
+            parser.print_help(sys.stderr)
+            return EXIT_USAGE
+        return int(args.run(args))
+    except SystemExit as exc:  # --help / --version
+        return int(exc.code or 0) if isinstance(exc.code, int) else 0
+    except UsageError as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"flightlog: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except FlightLogError as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"flightlog: error: {exc}", file=sys.stderr)
+        return EXIT_FAILURE
+    except KeyboardInterrupt:
+        print("flightlog: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return EXIT_OK
+    except Exception as exc:  # the one place that turns an unexpected failure into one line
+        if debug:
+            traceback.print_exc()
+        else:
+            print(f"flightlog: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
+                  file=sys.stderr)
+        return EXIT_FAILURE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
