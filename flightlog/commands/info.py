@@ -1,0 +1,108 @@
+"""``flightlog info LOG [--json]``: what is in a log, and whether it can be evaluated."""
+
+from __future__ import annotations
+
+import argparse
+
+import flightlog
+from flightlog.commands._common import write_text
+from flightlog.jsonout import dumps
+from flightlog.summary import log_summary, message_stats
+
+MAX_LISTED = 40  # events / issues / texts shown in the terminal before "... and N more"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("info", help="vehicle, firmware, flights, messages, modes, events, parse issues",
+                       description="Summarise a log: vehicle, firmware, duration, flights (arm to disarm), "
+                                   "message types with count and rate, mode timeline, events, parse issues "
+                                   "and which desired/actual pairs can be evaluated.")
+    p.add_argument("log", help="a .bin, .log or .tlog file")
+    p.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    p.add_argument("-o", "--output", help="write to this file instead of stdout")
+    p.set_defaults(run=run)
+
+
+def _sufficiency(log) -> list[dict]:
+    from evaluation.signals import data_sufficiency
+
+    rows = []
+    for row in data_sufficiency(log):
+        d = row.to_dict() if hasattr(row, "to_dict") else dict(vars(row))
+        rows.append(d)
+    return rows
+
+
+def _fmt_t(value) -> str:
+    return "-" if value is None else f"{value:9.2f}"
+
+
+def _more(lines: list[str], total: int) -> None:
+    if total > MAX_LISTED:
+        lines.append(f"  ... and {total - MAX_LISTED} more (see --json)")
+
+
+def render_text(summary: dict, stats, sufficiency: list[dict]) -> str:
+    log = summary["log"]
+    fw = log["firmware"]
+    lines = [
+        f"log        {log['path']}",
+        f"format     {log['format']}, {log['size_bytes']:,} bytes, sha256 {log['sha256'][:16]}",
+        f"vehicle    {log['vehicle']}",
+        f"firmware   {fw['string'] if fw else 'unknown'}",
+        f"time       {_fmt_t(log['start_s'])} .. {_fmt_t(log['end_s'])} s since boot "
+        f"({log['duration_s']:.1f} s)" if log["duration_s"] == log["duration_s"] else "time       no timed records",
+        f"records    {log['records']:,} in {log['message_types']} message types; {log['params']} parameters",
+        "",
+        f"flights ({len(summary['flights'])}, arm to disarm)",
+    ]
+    for f in summary["flights"]:
+        lines.append(f"  #{f['index']}  {f['start_s']:9.2f} .. {f['end_s']:9.2f} s  ({f['duration_s']:.1f} s)")
+    if not summary["flights"]:
+        lines.append("  none (no arming records)")
+    lines += ["", "modes"]
+    for m in summary["modes"][:MAX_LISTED]:
+        reason = f"  ({m['reason_name']})" if m.get("reason_name") else ""
+        lines.append(f"  {m['time_s']:9.2f} s  {m['name']}{reason}")
+    _more(lines, len(summary["modes"]))
+    if not summary["modes"]:
+        lines.append("  none")
+    lines += ["", "events"]
+    for e in summary["events"][:MAX_LISTED]:
+        lines.append(f"  {e['time_s']:9.2f} s  {e['id']:3d} {e['name']}")
+    _more(lines, len(summary["events"]))
+    if not summary["events"]:
+        lines.append("  none")
+    lines += ["", "messages", f"  {'name':<24}{'count':>10}{'rate Hz':>10}"]
+    for s in stats:
+        rate = f"{s.rate_hz:10.1f}" if s.rate_hz is not None else f"{'-':>10}"
+        lines.append(f"  {s.name:<24}{s.count:>10,}{rate}")
+    if sufficiency:
+        lines += ["", "data sufficiency (desired / actual pairs)",
+                  f"  {'axis':<12}{'desired':<26}{'actual':<26}{'rate Hz':>9}  note"]
+        for r in sufficiency:
+            rate = r.get("rate_hz")
+            rate_s = f"{rate:9.1f}" if isinstance(rate, (int, float)) and rate == rate else f"{'-':>9}"
+            mark = "" if r.get("present") else "missing: "
+            lines.append(f"  {str(r.get('axis', '')):<12}{str(r.get('desired') or '-'):<26}"
+                         f"{str(r.get('actual') or '-'):<26}{rate_s}  {mark}{r.get('note') or ''}")
+    lines += ["", f"parse issues ({len(summary['issues'])})"]
+    for i in summary["issues"][:MAX_LISTED]:
+        where = f"@{i['offset']}" if i["offset"] is not None else ""
+        lines.append(f"  {i['kind']:<15}{where:<12} {i['message']}")
+    _more(lines, len(summary["issues"]))
+    if not summary["issues"]:
+        lines.append("  none")
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    log = flightlog.read(args.log)
+    summary = log_summary(log)
+    sufficiency = _sufficiency(log)
+    summary["sufficiency"] = sufficiency
+    if args.json:
+        write_text(dumps(summary), args.output)
+    else:
+        write_text(render_text(summary, message_stats(log), sufficiency), args.output)
+    return 0
