@@ -1,0 +1,163 @@
+"""Benchmark: flightlog's DataFlash reader against pymavlink DFReader_binary.
+
+Builds a >= 20 MB log by concatenating copies of a real log (its partial trailing record, if any,
+cut off first so the joins are clean) in a temporary directory, then in one run:
+
+* times ``flightlog.read`` (every message into DataFrames; ``read_dataflash`` when
+  ``flightlog.assemble`` does not exist yet), best of N, after one warm-up read of a small real
+  log (numba loads its cached machine code there; the cold first call is timed separately);
+* times pymavlink ``DFReader_binary`` + a ``recv_msg()`` loop over every message (once: slow);
+* measures our peak memory: tracemalloc peak, and the ru_maxrss growth of a fresh subprocess.
+
+Usage: ``python bench/parse.py [--log PATH] [--mb 20] [--repeat 5] [--skip-pymavlink]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+REAL_LOGS = REPO.parent / "shared" / "real_logs"
+DEFAULT_LOG = REAL_LOGS / "fdeedat__00000010.BIN"
+WARMUP_LOG = REAL_LOGS / "amc__backend_log_80k_truncated.bin"
+
+
+def clean_length(data: bytes) -> int:
+    """Bytes up to the end of the last complete record (drops a partial trailing record)."""
+    from flightlog.formats.dataflash import parse_dataflash
+
+    parsed = parse_dataflash(data)
+    tail = [i for i in parsed.issues if i.kind in ("truncated_tail", "note") and i.offset is not None]
+    return min((i.offset for i in tail), default=len(data))
+
+
+def build_big_log(source: Path, target_mb: float, out_dir: Path) -> Path:
+    data = source.read_bytes()
+    data = data[: clean_length(data)]
+    copies = max(1, int(-(-target_mb * 1e6 // len(data))))
+    path = out_dir / f"{source.stem}_x{copies}.bin"
+    path.write_bytes(data * copies)
+    return path
+
+
+def our_reader():
+    try:
+        import flightlog.assemble  # noqa: F401
+
+        from flightlog import read
+
+        return "flightlog.read", read
+    except ImportError:
+        from flightlog.formats.dataflash import read_dataflash
+
+        return "flightlog.formats.dataflash.read_dataflash (flightlog.assemble missing)", read_dataflash
+
+
+def time_ours(path: Path, repeat: int) -> tuple[str, float, float, int]:
+    label, reader = our_reader()
+    t0 = time.perf_counter()
+    reader(WARMUP_LOG if WARMUP_LOG.exists() else path)
+    cold = time.perf_counter() - t0
+    best = float("inf")
+    rows = 0
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        result = reader(path)
+        best = min(best, time.perf_counter() - t0)
+        rows = sum(len(f) for f in result.messages.values())
+        del result
+    return label, cold, best, rows
+
+
+def time_pymavlink(path: Path) -> tuple[float, int]:
+    from pymavlink.DFReader import DFReader_binary
+
+    t0 = time.perf_counter()
+    count = 0
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        reader = DFReader_binary(str(path))
+        while reader.recv_msg() is not None:
+            count += 1
+    return time.perf_counter() - t0, count
+
+
+def tracemalloc_peak(path: Path) -> int:
+    _, reader = our_reader()
+    tracemalloc.start()
+    result = reader(path)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    del result
+    return peak
+
+
+RSS_CHILD = """
+import json, resource, sys
+sys.path.insert(0, {repo!r})
+from bench.parse import our_reader
+_, reader = our_reader()
+reader({warm!r})
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+result = reader({path!r})
+after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({{"before_kib": before, "after_kib": after}}))
+"""
+
+
+def rss_growth(path: Path) -> int | None:
+    warm = str(WARMUP_LOG if WARMUP_LOG.exists() else path)
+    code = RSS_CHILD.format(repo=str(REPO), warm=warm, path=str(path))
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=str(REPO))
+    if done.returncode != 0:
+        print(done.stderr, file=sys.stderr)
+        return None
+    info = json.loads(done.stdout.strip().splitlines()[-1])
+    return (info["after_kib"] - info["before_kib"]) * 1024
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--log", type=Path, default=DEFAULT_LOG)
+    ap.add_argument("--mb", type=float, default=20.0)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--skip-pymavlink", action="store_true")
+    args = ap.parse_args(argv)
+    if not args.log.exists():
+        print(f"{args.log} not found (needs ../shared/real_logs)", file=sys.stderr)
+        return 1
+    with tempfile.TemporaryDirectory() as tmp:
+        path = build_big_log(args.log, args.mb, Path(tmp))
+        size = path.stat().st_size
+        mb = size / 1e6
+        print(f"file: {path.name} ({mb:.1f} MB = copies of {args.log.name})")
+        label, cold, best, rows = time_ours(path, args.repeat)
+        print(f"ours: {label}")
+        print(f"  warm-up read of {WARMUP_LOG.name} (numba cache load / compile): {cold:.3f} s")
+        print(f"  best of {args.repeat}: {best:.4f} s  -> {mb / best:8.1f} MB/s  ({rows} rows)")
+        if not args.skip_pymavlink:
+            pm_s, pm_count = time_pymavlink(path)
+            print(f"pymavlink DFReader_binary + recv_msg loop: {pm_s:.2f} s -> {mb / pm_s:8.2f} MB/s "
+                  f"({pm_count} messages)")
+            print(f"ratio (our MB/s / pymavlink MB/s): {pm_s / best:.0f}x")
+        peak = tracemalloc_peak(path)
+        print(f"memory: tracemalloc peak {peak / 1e6:.1f} MB = {peak / size:.2f} x file size")
+        growth = rss_growth(path)
+        if growth is not None:
+            print(f"        ru_maxrss growth in a subprocess {growth / 1e6:.1f} MB = {growth / size:.2f} x file size "
+                  f"(includes the mmapped file pages)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

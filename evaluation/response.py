@@ -1,0 +1,253 @@
+"""Setpoint step responses and tracking bandwidth of a signal pair.
+
+Steps: a setpoint step is a change of the desired value by at least
+``min_step[unit]`` within ``rise_window_s``, with the desired value steady (std below
+``steady_fraction`` of the step) for ``pre_s`` before and ``hold_s`` after. For each step:
+
+* ``rise_time_s``: time for the actual to go from 10 % to 90 % of the step,
+* ``overshoot_pct``: largest excursion of the actual beyond the new setpoint, in % of the step,
+* ``settling_time_s``: time from the step until the actual stays within ``settle_band`` (5 %) of
+  the step around the new setpoint, until the end of the hold window (None if it never does).
+
+Bandwidth: the frequency response H(f) = P_da(f) / P_dd(f) from Welch estimates
+(``scipy.signal.csd`` / ``welch``, Hann windows, 50 % overlap) over the contiguous valid
+stretches of the pair; the tracking bandwidth is the lowest frequency at which |H| falls below
+-3 dB (1/sqrt(2)), interpolated in dB between bins. The coherence there tells how much to trust it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import signal as sps
+
+from evaluation.signals import SignalPair
+
+MIN_STEP = {"deg": 2.0, "deg/s": 10.0, "m": 0.5, "m/s": 0.5}
+
+
+@dataclass(frozen=True)
+class StepParameters:
+    """Step detection thresholds (``min_step`` per unit; times in s)."""
+
+    min_step: dict = field(default_factory=lambda: dict(MIN_STEP))
+    rise_window_s: float = 0.5
+    pre_s: float = 1.0
+    hold_s: float = 3.0
+    steady_fraction: float = 0.1
+    settle_band: float = 0.05
+
+
+@dataclass(frozen=True)
+class StepResponse:
+    """One detected setpoint step and how the actual followed it (times in s, values in the unit)."""
+
+    time_s: float
+    initial: float
+    final: float
+    rise_time_s: float | None
+    overshoot_pct: float
+    settling_time_s: float | None
+
+    @property
+    def amplitude(self) -> float:
+        return self.final - self.initial
+
+    def to_dict(self) -> dict:
+        return {"time_s": self.time_s, "initial": self.initial, "final": self.final, "amplitude": self.amplitude,
+                "rise_time_s": self.rise_time_s, "overshoot_pct": self.overshoot_pct,
+                "settling_time_s": self.settling_time_s}
+
+
+@dataclass(frozen=True, eq=False)
+class FrequencyResponse:
+    """Welch estimate of desired -> actual (``gain`` linear, ``phase_deg``, ``coherence`` 0..1)."""
+
+    frequency_hz: np.ndarray
+    gain: np.ndarray
+    phase_deg: np.ndarray
+    coherence: np.ndarray
+    bandwidth_hz: float | None
+    coherence_at_bandwidth: float | None
+    segments: int
+
+
+@dataclass(frozen=True, eq=False)
+class AxisResponse:
+    """Steps and bandwidth of one axis over one window."""
+
+    axis: str
+    unit: str
+    start_s: float
+    end_s: float
+    steps: tuple[StepResponse, ...]
+    frequency: FrequencyResponse | None
+    note: str = ""
+
+    @property
+    def bandwidth_hz(self) -> float | None:
+        return self.frequency.bandwidth_hz if self.frequency is not None else None
+
+    def to_dict(self) -> dict:
+        f = self.frequency
+        return {"axis": self.axis, "unit": self.unit, "start_s": self.start_s, "end_s": self.end_s,
+                "steps": [s.to_dict() for s in self.steps],
+                "bandwidth_hz": None if f is None else f.bandwidth_hz,
+                "coherence_at_bandwidth": None if f is None else f.coherence_at_bandwidth,
+                "welch_segments": 0 if f is None else f.segments, "note": self.note}
+
+
+def _level(t: np.ndarray, v: np.ndarray, lo: float, hi: float) -> tuple[float, float, int]:
+    sel = (t >= lo) & (t < hi)
+    if not sel.any():
+        return float("nan"), float("nan"), 0
+    return float(np.median(v[sel])), float(np.std(v[sel])), int(sel.sum())
+
+
+def _crossing(t: np.ndarray, v: np.ndarray, level: float, rising: bool) -> float | None:
+    hit = np.flatnonzero(v >= level) if rising else np.flatnonzero(v <= level)
+    if hit.size == 0:
+        return None
+    i = hit[0]
+    if i == 0:
+        return float(t[0])
+    v0, v1 = v[i - 1], v[i]
+    frac = (level - v0) / (v1 - v0) if v1 != v0 else 0.0
+    return float(t[i - 1] + frac * (t[i] - t[i - 1]))
+
+
+def detect_steps(time_s: np.ndarray, desired: np.ndarray, actual: np.ndarray, unit: str,
+                 params: StepParameters = StepParameters()) -> list[StepResponse]:
+    """Setpoint steps in ``desired`` and the response of ``actual`` (arrays sorted by time, no NaN)."""
+    t = np.asarray(time_s, dtype=np.float64)
+    d = np.asarray(desired, dtype=np.float64)
+    a = np.asarray(actual, dtype=np.float64)
+    min_step = float(params.min_step.get(unit, np.inf))
+    if t.size < 4 or not np.isfinite(min_step):
+        return []
+    ahead = np.interp(t + params.rise_window_s, t, d) - d
+    cand = np.abs(ahead) >= min_step
+    steps: list[StepResponse] = []
+    i = 0
+    next_allowed = -np.inf
+    idx = np.flatnonzero(cand)
+    for i in idx:
+        t0 = float(t[i])
+        if t0 < next_allowed or t0 + params.rise_window_s + params.hold_s > t[-1] or t0 - params.pre_s < t[0]:
+            continue
+        initial, s0, n0 = _level(t, d, t0 - params.pre_s, t0 + 1e-9)
+        final, s1, n1 = _level(t, d, t0 + params.rise_window_s, t0 + params.rise_window_s + params.hold_s)
+        amp = final - initial
+        if n0 < 2 or n1 < 2 or abs(amp) < min_step:
+            continue
+        if s0 > params.steady_fraction * abs(amp) or s1 > params.steady_fraction * abs(amp):
+            continue
+        # The step starts at the last sample still at the initial level.
+        w = (t >= t0) & (t <= t0 + params.rise_window_s)
+        moved = np.flatnonzero(np.abs(d[w] - initial) > params.steady_fraction * abs(amp))
+        t_step = float(t[w][moved[0] - 1]) if moved.size and moved[0] > 0 else t0
+        end = t0 + params.rise_window_s + params.hold_s
+        r = (t >= t_step) & (t <= end)
+        tr, ar = t[r], a[r]
+        rising = amp > 0
+        t10 = _crossing(tr, ar, initial + 0.1 * amp, rising)
+        t90 = _crossing(tr, ar, initial + 0.9 * amp, rising)
+        rise = (t90 - t10) if (t10 is not None and t90 is not None and t90 >= t10) else None
+        beyond = (ar - final) * np.sign(amp)
+        overshoot = float(max(0.0, beyond.max()) / abs(amp) * 100.0) if ar.size else float("nan")
+        outside = np.flatnonzero(np.abs(ar - final) > params.settle_band * abs(amp))
+        if outside.size == 0:
+            settling = 0.0
+        elif outside[-1] == ar.size - 1:
+            settling = None
+        else:
+            settling = float(tr[outside[-1] + 1] - t_step)
+        steps.append(StepResponse(t_step, initial, final, rise, overshoot, settling))
+        next_allowed = end
+    return steps
+
+
+def _stretches(t: np.ndarray, valid: np.ndarray, dt: float) -> list[np.ndarray]:
+    """Index arrays of contiguous valid runs without gaps longer than 2 dt."""
+    idx = np.flatnonzero(valid)
+    if idx.size == 0:
+        return []
+    breaks = np.flatnonzero((np.diff(idx) > 1) | (np.diff(t[idx]) > 2 * dt)) + 1
+    return np.split(idx, breaks)
+
+
+def frequency_response(pair: SignalPair, start_s: float, end_s: float, *, nperseg: int = 256,
+                       min_coherence: float = 0.5) -> FrequencyResponse | None:
+    """Welch estimate of the desired -> actual response of ``pair`` in [start_s, end_s)."""
+    dt = pair.nominal_dt_s
+    if not np.isfinite(dt) or dt <= 0:
+        return None
+    fs = 1.0 / dt
+    sel = pair.window(start_s, end_s) & pair.valid
+    runs = _stretches(pair.time_s, sel, dt)
+    longest = max((r.size for r in runs), default=0)
+    nseg = int(min(nperseg, longest))
+    if nseg < 32:
+        return None
+    pdd = pda = paa = None
+    total = 0
+    for run in runs:
+        if run.size < nseg:
+            continue
+        t = pair.time_s[run]
+        grid = t[0] + np.arange(int((t[-1] - t[0]) / dt) + 1) * dt
+        d, a = pair.desired[run], pair.actual[run]
+        if pair.spec.angle:
+            d = np.degrees(np.unwrap(np.radians(d)))
+            a = np.degrees(np.unwrap(np.radians(a)))
+        d = np.interp(grid, t, d)
+        a = np.interp(grid, t, a)
+        if grid.size < nseg:
+            continue
+        k = 1 + (grid.size - nseg) // (nseg // 2)
+        f, s_dd = sps.welch(d, fs=fs, nperseg=nseg, detrend="constant")
+        _, s_da = sps.csd(d, a, fs=fs, nperseg=nseg, detrend="constant")
+        _, s_aa = sps.welch(a, fs=fs, nperseg=nseg, detrend="constant")
+        pdd = s_dd * k if pdd is None else pdd + s_dd * k
+        pda = s_da * k if pda is None else pda + s_da * k
+        paa = s_aa * k if paa is None else paa + s_aa * k
+        total += k
+    if total == 0:
+        return None
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = pda / pdd
+        coh = np.abs(pda) ** 2 / (pdd * paa)
+    gain = np.abs(h)
+    phase = np.degrees(np.angle(h))
+    bw = coh_bw = None
+    ok = np.isfinite(gain) & (f > 0)
+    half = 1.0 / np.sqrt(2.0)
+    below = np.flatnonzero(ok & (gain < half))
+    if below.size:
+        i = below[0]
+        j = i - 1
+        if j >= 0 and ok[j] and gain[j] >= half:
+            g0, g1 = 20 * np.log10(gain[j]), 20 * np.log10(gain[i])
+            target = 20 * np.log10(half)
+            bw = float(f[j] + (target - g0) / (g1 - g0) * (f[i] - f[j]))
+        else:
+            bw = float(f[i])
+        coh_bw = float(coh[i]) if np.isfinite(coh[i]) else None
+    return FrequencyResponse(f, gain, phase, np.nan_to_num(coh, nan=0.0), bw, coh_bw, total)
+
+
+def axis_response(pair: SignalPair, start_s: float, end_s: float,
+                  step_params: StepParameters = StepParameters()) -> AxisResponse:
+    """Steps and bandwidth of ``pair`` over its valid samples in [start_s, end_s)."""
+    sel = pair.window(start_s, end_s) & pair.valid
+    t, d, a = pair.time_s[sel], pair.desired[sel], pair.actual[sel]
+    if pair.spec.angle and d.size:
+        d = np.degrees(np.unwrap(np.radians(d)))
+        a = d - pair.error[sel]
+    steps = tuple(detect_steps(t, d, a, pair.spec.unit, step_params))
+    freq = frequency_response(pair, start_s, end_s)
+    note = "" if freq is not None else "too few contiguous valid samples for a Welch estimate"
+    if freq is not None and freq.bandwidth_hz is None:
+        note = f"gain stays above -3 dB up to {freq.frequency_hz[-1]:.3g} Hz"
+    return AxisResponse(pair.spec.axis, pair.spec.unit, float(start_s), float(end_s), steps, freq, note)

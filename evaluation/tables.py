@@ -1,0 +1,107 @@
+"""Terminal tables laid out like the paper's Tables I-III, and CSV, from an :class:`Evaluation`.
+
+Per flight: Table I horizontal position (x north, y east), Table II height (z, or CTUN
+altitude when the log has no position-controller height), Table III attitude (pitch, roll,
+yaw), then the rates. Rows are the phases takeoff / flight / land; per axis the columns are
+the mean tracking error, its standard deviation and the error as % of the mean actual value.
+Pure functions: they return strings.
+"""
+
+from __future__ import annotations
+
+import math
+
+from evaluation.document import Evaluation, FlightEvaluation
+
+TABLES = (
+    ("Table I. Horizontal position tracking", ("x", "y")),
+    ("Table II. Height tracking", ("z",)),
+    ("Table III. Attitude tracking", ("pitch", "roll", "yaw")),
+    ("Rate tracking", ("pitch_rate", "roll_rate", "yaw_rate")),
+)
+
+
+def _num(value: float | None, digits: int = 4) -> str:
+    if value is None or not math.isfinite(value):
+        return "-"
+    if value != 0 and abs(value) < 10 ** -(digits - 1):
+        return f"{value:.{digits - 1}e}"
+    return f"{value:.{digits}g}" if abs(value) >= 1000 else f"{value:.{digits}f}".rstrip("0").rstrip(".") \
+        if "." in f"{value:.{digits}f}" else f"{value:.{digits}f}"
+
+
+def _pct(value: float | None) -> str:
+    return "-" if value is None or not math.isfinite(value) else f"{value:.2f}%"
+
+
+def _height_axis(flight: FlightEvaluation) -> str:
+    """``z`` when any phase has z samples, else ``alt``."""
+    for pe in flight.phases:
+        m = pe.axis("z")
+        if m is not None and m.n > 0:
+            return "z"
+    return "alt" if any(pe.axis("alt") is not None for pe in flight.phases) else "z"
+
+
+def _render(headers: list[str], rows: list[list[str]]) -> list[str]:
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(headers)]
+    line = "  ".join(h.ljust(w) if i == 0 else h.rjust(w) for i, (h, w) in enumerate(zip(headers, widths)))
+    out = [line, "-" * len(line)]
+    for r in rows:
+        out.append("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))))
+    return out
+
+
+def flight_tables(flight: FlightEvaluation) -> str:
+    """The tables of one flight as text."""
+    f = flight.flight
+    lines = [f"Flight {f.index}: {f.start_s:.1f}-{f.end_s:.1f} s since boot"]
+    for pe in flight.phases:
+        ph = pe.phase
+        lines.append(f"  {ph.name:8s} {ph.start_s:9.1f} {ph.end_s:9.1f} s  ({ph.source}) {ph.end_reason}")
+    height = _height_axis(flight)
+    for title, axes in TABLES:
+        axes = tuple(height if a == "z" else a for a in axes)
+        present = [a for a in axes if any(pe.axis(a) is not None for pe in flight.phases)]
+        lines.append("")
+        if not present:
+            lines.append(f"{title}: no desired/actual pair in this log")
+            continue
+        first = next(pe.axis(present[0]) for pe in flight.phases if pe.axis(present[0]) is not None)
+        lines.append(f"{title} ({first.unit})")
+        headers = ["phase"]
+        for a in present:
+            headers += [f"{a} mean|e|", f"{a} std", f"{a} %", f"{a} n"]
+        rows = []
+        for pe in flight.phases:
+            row = [pe.phase.name]
+            for a in present:
+                m = pe.axis(a)
+                if m is None:
+                    row += ["-", "-", "-", "0"]
+                else:
+                    row += [_num(m.stats.mean_abs_error), _num(m.stats.std_error),
+                            _pct(m.stats.percent_of_mean_actual), str(m.n)]
+            rows.append(row)
+        lines += _render(headers, rows)
+        sources = sorted({f"{a}: {m.desired} vs {m.actual}" for pe in flight.phases for a in present
+                          if (m := pe.axis(a)) is not None})
+        lines.append("  " + "; ".join(sources))
+    return "\n".join(lines)
+
+
+def format_tables(evaluation: Evaluation) -> str:
+    """Every flight's tables, then the evaluation issues, as one string."""
+    log = evaluation.log
+    fw = log.firmware.string if log.firmware is not None else "unknown firmware"
+    parts = [f"{log.source.path}: {log.vehicle}, {fw}, {len(evaluation.flights)} flight(s)"]
+    for fe in evaluation.flights:
+        parts.append(flight_tables(fe))
+    if evaluation.issues:
+        parts.append("Notes:\n" + "\n".join(f"  [{i.kind}] {i.message}" for i in evaluation.issues))
+    return "\n\n".join(parts) + "\n"
+
+
+def to_csv(evaluation: Evaluation) -> str:
+    """One CSV row per flight, phase and axis (the columns of :meth:`Evaluation.to_frame`)."""
+    return evaluation.to_frame().to_csv(index=False, lineterminator="\n")

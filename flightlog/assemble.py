@@ -1,0 +1,412 @@
+"""Turn a reader's :class:`~flightlog.log.ParsedLog` into a :class:`~flightlog.log.FlightLog`.
+
+The frames are not changed; this module only derives ArduPilot meaning from them:
+
+* DataFlash ``.bin`` and text ``.log``: PARM (params, param_changes), MODE (modes), EV
+  (events; arming from EV 10/11 when there is no ARM), ARM (arming), MSG (texts, firmware),
+  VER (firmware, vehicle).
+* tlog: PARAM_VALUE, HEARTBEAT (custom_mode -> modes, base_mode bit 128 -> arming, type ->
+  vehicle) and STATUSTEXT, all only from the vehicle: the system id with the most
+  autopilot heartbeats (component 1, autopilot not MAV_AUTOPILOT_INVALID).
+
+Modes are mode *changes*: a MODE record (or heartbeat) repeating the mode already in force
+(ArduPilot writes MODE at log start and at every arming) is dropped. Arming changes likewise
+keep only real transitions. Everything is vectorised over the frames; the per-record Python
+objects are built only for the (short) lists of changes.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Iterable, Mapping
+
+import numpy as np
+import pandas as pd
+
+from flightlog import ardupilot
+from flightlog.log import (
+    ISSUE_NOTE,
+    ArmingChange,
+    Event,
+    Firmware,
+    FlightLog,
+    ModeChange,
+    ParamChange,
+    ParsedLog,
+    ParseIssue,
+    SourceInfo,
+    TextMessage,
+)
+
+logger = logging.getLogger(__name__)
+
+MAV_AUTOPILOT_INVALID = 8
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+AUTOPILOT_COMPONENT = 1
+
+
+def assemble(parsed: ParsedLog, source: SourceInfo, *, messages: Iterable[str] | None = None,
+             time_range: tuple[float, float] | None = None) -> FlightLog:
+    """Build the FlightLog model from parsed frames.
+
+    Parameters
+    ----------
+    parsed : ParsedLog
+        What a reader returned (frames are never modified).
+    source : SourceInfo
+        The file the frames came from.
+    messages : iterable of str, optional
+        Only these names are kept in ``FlightLog.messages``; metadata frames are still used
+        for params, modes, events, arming, texts, vehicle and firmware. Default: all.
+    time_range : (float, float), optional
+        ``(start_s, end_s)`` in seconds since boot: frames keep rows with
+        ``start_s <= time_s < end_s``; events, texts, param changes and arming/mode changes
+        are limited to the window, except that the mode and the arming state in force at
+        ``start_s`` (the last change before it) are kept. ``params`` stay the log's final values.
+
+    Returns
+    -------
+    FlightLog
+    """
+    frames = parsed.messages
+    issues = list(parsed.issues)
+    if parsed.format == "tlog":
+        meta = _tlog_meta(frames)
+    else:
+        meta = _dataflash_meta(frames)
+    if not meta["arming"]:
+        issues.append(ParseIssue(ISSUE_NOTE, None, 0,
+                                 "no arming records (ARM, EV 10/11 or HEARTBEAT armed bit): "
+                                 "flights cannot be told apart by arming"))
+    if meta["firmware"] is None:
+        issues.append(ParseIssue(ISSUE_NOTE, None, 0,
+                                 "no firmware version found (no VER record or version text)"))
+
+    kept = _select(frames, messages)
+    if time_range is not None:
+        start_s, end_s = float(time_range[0]), float(time_range[1])
+        kept = {name: _rows_in(frame, start_s, end_s) for name, frame in kept.items()}
+        meta = _meta_in(meta, start_s, end_s)
+
+    return FlightLog(
+        messages=kept,
+        formats=dict(parsed.formats),
+        source=source,
+        issues=tuple(issues),
+        params=meta["params"],
+        param_changes=tuple(meta["param_changes"]),
+        modes=tuple(meta["modes"]),
+        events=tuple(meta["events"]),
+        arming=tuple(meta["arming"]),
+        texts=tuple(meta["texts"]),
+        vehicle=meta["vehicle"],
+        firmware=meta["firmware"],
+    )
+
+
+# --------------------------------------------------------------------------- selection
+def _select(frames: Mapping[str, pd.DataFrame], messages: Iterable[str] | None) -> dict[str, pd.DataFrame]:
+    if messages is None:
+        return dict(frames)
+    wanted = set(messages)
+    return {name: frame for name, frame in frames.items() if name in wanted}
+
+
+def _rows_in(frame: pd.DataFrame, start_s: float, end_s: float) -> pd.DataFrame:
+    if "time_s" not in frame.columns:
+        return frame
+    t = frame["time_s"].to_numpy()
+    inside = (t >= start_s) & (t < end_s)
+    if inside.all():
+        return frame
+    return frame.loc[inside].reset_index(drop=True)
+
+
+def _meta_in(meta: dict, start_s: float, end_s: float) -> dict:
+    def window(items, keep_state: bool = False):
+        inside = [x for x in items if start_s <= x.time_s < end_s]
+        if keep_state:
+            before = [x for x in items if x.time_s < start_s]
+            if before:
+                inside.insert(0, before[-1])
+        return inside
+
+    out = dict(meta)
+    out["modes"] = window(meta["modes"], keep_state=True)
+    out["arming"] = [a for a in window(meta["arming"], keep_state=True)
+                     if a.time_s >= start_s or a.armed]
+    out["events"] = window(meta["events"])
+    out["texts"] = window(meta["texts"])
+    out["param_changes"] = window(meta["param_changes"])
+    return out
+
+
+def _frame(frames: Mapping[str, pd.DataFrame], name: str, *columns: str) -> pd.DataFrame | None:
+    frame = frames.get(name)
+    if frame is None or len(frame) == 0 or any(c not in frame.columns for c in columns):
+        return None
+    return frame
+
+
+def _times(frame: pd.DataFrame) -> np.ndarray:
+    if "time_s" in frame.columns:
+        return frame["time_s"].to_numpy(dtype=np.float64)
+    return np.full(len(frame), np.nan)
+
+
+# --------------------------------------------------------------------------- DataFlash / text
+def _dataflash_meta(frames: Mapping[str, pd.DataFrame]) -> dict:
+    texts = _texts(_frame(frames, "MSG", "Message"), "Message", None)
+    firmware = _firmware_dataflash(frames, texts)
+    vehicle = _vehicle_dataflash(frames, firmware, texts)
+    parm = _frame(frames, "PARM", "Name", "Value")
+    params, changes = _params(parm, "Name", "Value") if parm is not None else ({}, [])
+    return {
+        "params": params,
+        "param_changes": changes,
+        "modes": _modes_dataflash(_frame(frames, "MODE"), vehicle),
+        "events": _events(_frame(frames, "EV", "Id")),
+        "arming": _arming_dataflash(frames),
+        "texts": texts,
+        "vehicle": vehicle,
+        "firmware": firmware,
+    }
+
+
+def _firmware_dataflash(frames: Mapping[str, pd.DataFrame], texts: list[TextMessage]) -> Firmware | None:
+    ver = _frame(frames, "VER", "Maj", "Min")
+    if ver is not None:
+        row = {c: ver[c].iloc[0] for c in ver.columns}
+        firmware = ardupilot.firmware_from_ver(row)
+        if firmware is not None:
+            return firmware
+    return _firmware_from_texts(texts)
+
+
+def _firmware_from_texts(texts: list[TextMessage]) -> Firmware | None:
+    for text in texts:
+        firmware = ardupilot.parse_firmware(text.text)
+        if firmware is not None:
+            return firmware
+    return None
+
+
+def _vehicle_dataflash(frames: Mapping[str, pd.DataFrame], firmware: Firmware | None,
+                       texts: list[TextMessage]) -> str:
+    ver = _frame(frames, "VER", "BU")
+    if ver is not None:
+        vehicle = ardupilot.vehicle_from(build=int(ver["BU"].iloc[-1]))
+        if vehicle != "unknown":
+            return vehicle
+    if firmware is not None and firmware.vehicle != "unknown":
+        return firmware.vehicle
+    for text in texts:  # like pymavlink: any MSG naming a vehicle
+        vehicle = ardupilot.vehicle_from(text=text.text)
+        if vehicle != "unknown":
+            return vehicle
+    return "unknown"
+
+
+def _params(frame: pd.DataFrame, name_col: str, value_col: str) -> tuple[dict[str, float], list[ParamChange]]:
+    name_series = frame[name_col]
+    valid = (name_series.notna() & (name_series.astype(object) != "")).to_numpy(dtype=bool)
+    names = name_series.astype(object).to_numpy()
+    values = frame[value_col].to_numpy(dtype=np.float64)
+    times = _times(frame)
+    names, values, times = names[valid], values[valid], times[valid]
+    if names.size == 0:
+        return {}, []
+    codes, uniques = pd.factorize(names)
+    order = np.argsort(codes, kind="stable")  # by name, file order inside
+    c, v = codes[order], values[order]
+    first = np.r_[True, c[1:] != c[:-1]]
+    prev = np.r_[np.nan, v[:-1]]
+    same = (v == prev) | (np.isnan(v) & np.isnan(prev))
+    change_sorted = first | ~same
+    keep = np.zeros(len(order), dtype=bool)
+    keep[order] = change_sorted
+    old = np.full(len(order), np.nan)
+    old[order] = np.where(first, np.nan, prev)
+    is_first = np.zeros(len(order), dtype=bool)
+    is_first[order] = first
+    idx = np.flatnonzero(keep)
+    changes = [ParamChange(time_s=float(times[i]), name=str(names[i]),
+                           old=None if is_first[i] else float(old[i]), new=float(values[i]))
+               for i in idx]
+    last = np.r_[c[1:] != c[:-1], True]
+    params = {str(uniques[code]): float(val) for code, val in zip(c[last], v[last])}
+    return params, changes
+
+
+def _modes_dataflash(frame: pd.DataFrame | None, vehicle: str) -> list[ModeChange]:
+    if frame is None:
+        return []
+    times = _times(frame)
+    reasons = frame["Rsn"].to_numpy() if "Rsn" in frame.columns else None
+    if "ModeNum" in frame.columns:
+        numbers: list[int | None] = [int(n) for n in frame["ModeNum"].to_numpy()]
+        names = [ardupilot.mode_name(vehicle, n) for n in numbers]
+    elif "Mode" in frame.columns:
+        raw = frame["Mode"].to_numpy()
+        numbers, names = [], []
+        for value in raw:
+            if isinstance(value, str):  # text logs may log the name
+                name = value.strip().upper()
+                numbers.append(ardupilot.mode_number(vehicle, name))
+                names.append(name)
+            else:
+                number = int(value) & 0xFF  # 'M' is read as signed int8
+                numbers.append(number)
+                names.append(ardupilot.mode_name(vehicle, number))
+    else:
+        return []
+    modes: list[ModeChange] = []
+    for k, (number, name) in enumerate(zip(numbers, names)):
+        if modes and modes[-1].name == name and modes[-1].number == number:
+            continue
+        reason = int(reasons[k]) if reasons is not None else None
+        modes.append(ModeChange(time_s=float(times[k]), number=number, name=name, reason=reason,
+                                reason_name=ardupilot.mode_reason_name(reason)))
+    return modes
+
+
+def _events(frame: pd.DataFrame | None) -> list[Event]:
+    if frame is None:
+        return []
+    ids = frame["Id"].to_numpy()
+    times = _times(frame)
+    return [Event(time_s=float(t), id=int(i), name=ardupilot.event_name(int(i))) for t, i in zip(times, ids)]
+
+
+def _arming_dataflash(frames: Mapping[str, pd.DataFrame]) -> list[ArmingChange]:
+    arm = _frame(frames, "ARM", "ArmState")
+    if arm is not None:
+        states = arm["ArmState"].to_numpy() != 0
+        methods = arm["Method"].to_numpy() if "Method" in arm.columns else None
+        return _transitions(_times(arm), states, "ARM", methods)
+    ev = _frame(frames, "EV", "Id")
+    if ev is not None:
+        ids = ev["Id"].to_numpy()
+        mask = (ids == ardupilot.EV_ARMED) | (ids == ardupilot.EV_DISARMED)
+        if mask.any():
+            return _transitions(_times(ev)[mask], ids[mask] == ardupilot.EV_ARMED, "EV", None)
+    return []
+
+
+def _transitions(times: np.ndarray, armed: np.ndarray, source: str, methods: np.ndarray | None,
+                 initial_armed_only: bool = False) -> list[ArmingChange]:
+    """ArmingChange for each row whose state differs from the row before it."""
+    if armed.size == 0:
+        return []
+    change = np.r_[True, armed[1:] != armed[:-1]]
+    if initial_armed_only and not armed[0]:
+        change[0] = False
+    return [ArmingChange(time_s=float(times[i]), armed=bool(armed[i]), source=source,
+                         method=int(methods[i]) if methods is not None else None)
+            for i in np.flatnonzero(change)]
+
+
+def _texts(frame: pd.DataFrame | None, column: str, severity_column: str | None) -> list[TextMessage]:
+    if frame is None:
+        return []
+    texts = frame[column].astype(object).to_numpy()
+    times = _times(frame)
+    severities = frame[severity_column].to_numpy() if severity_column else None
+    out = []
+    for k, text in enumerate(texts):
+        if not isinstance(text, str):
+            continue
+        severity = int(severities[k]) if severities is not None else None
+        out.append(TextMessage(time_s=float(times[k]), text=text, severity=severity))
+    return out
+
+
+# --------------------------------------------------------------------------- tlog
+def vehicle_system_id(heartbeat: pd.DataFrame | None) -> int | None:
+    """System id of the vehicle: the one with most autopilot heartbeats (component 1,
+    autopilot not INVALID); ``None`` without such heartbeats."""
+    if heartbeat is None or not {"sysid", "compid", "autopilot"} <= set(heartbeat.columns):
+        return None
+    mask = (heartbeat["compid"].to_numpy() == AUTOPILOT_COMPONENT) & \
+           (heartbeat["autopilot"].to_numpy() != MAV_AUTOPILOT_INVALID)
+    sysids = heartbeat["sysid"].to_numpy()[mask]
+    if sysids.size == 0:
+        return None
+    values, counts = np.unique(sysids, return_counts=True)
+    return int(values[np.argmax(counts)])
+
+
+def _from_system(frame: pd.DataFrame | None, sysid: int | None, component: int | None) -> pd.DataFrame | None:
+    if frame is None or sysid is None or "sysid" not in frame.columns:
+        return frame
+    mask = frame["sysid"].to_numpy() == sysid
+    if component is not None and "compid" in frame.columns:
+        mask &= frame["compid"].to_numpy() == component
+    if mask.all():
+        return frame
+    subset = frame.loc[mask]
+    return subset if len(subset) else None
+
+
+def _tlog_meta(frames: Mapping[str, pd.DataFrame]) -> dict:
+    heartbeat_all = _frame(frames, "HEARTBEAT", "custom_mode", "base_mode")
+    sysid = vehicle_system_id(heartbeat_all)
+    heartbeat = _from_system(heartbeat_all, sysid, AUTOPILOT_COMPONENT)
+    if heartbeat is not None and "autopilot" in heartbeat.columns:
+        heartbeat = heartbeat.loc[heartbeat["autopilot"].to_numpy() != MAV_AUTOPILOT_INVALID]
+        heartbeat = heartbeat if len(heartbeat) else None
+
+    status = _from_system(_frame(frames, "STATUSTEXT", "text"), sysid, None)
+    texts = _statustexts(status)
+    firmware = _firmware_from_texts(texts)
+
+    mav_type = None
+    if heartbeat is not None and "type" in heartbeat.columns:
+        types, counts = np.unique(heartbeat["type"].to_numpy(), return_counts=True)
+        mav_type = int(types[np.argmax(counts)])
+    vehicle = ardupilot.vehicle_from(mav_type=mav_type)
+    if vehicle == "unknown" and firmware is not None:
+        vehicle = firmware.vehicle
+
+    param_frame = _from_system(_frame(frames, "PARAM_VALUE", "param_id", "param_value"), sysid,
+                               AUTOPILOT_COMPONENT)
+    params, changes = _params(param_frame, "param_id", "param_value") if param_frame is not None else ({}, [])
+
+    modes: list[ModeChange] = []
+    arming: list[ArmingChange] = []
+    if heartbeat is not None:
+        times = _times(heartbeat)
+        custom = heartbeat["custom_mode"].to_numpy().astype(np.int64)
+        change = np.r_[True, custom[1:] != custom[:-1]]
+        modes = [ModeChange(time_s=float(times[i]), number=int(custom[i]),
+                            name=ardupilot.mode_name(vehicle, int(custom[i])))
+                 for i in np.flatnonzero(change)]
+        armed = (heartbeat["base_mode"].to_numpy().astype(np.int64) & MAV_MODE_FLAG_SAFETY_ARMED) != 0
+        arming = _transitions(times, armed, "HEARTBEAT", None, initial_armed_only=True)
+    return {
+        "params": params,
+        "param_changes": changes,
+        "modes": modes,
+        "events": [],
+        "arming": arming,
+        "texts": texts,
+        "vehicle": vehicle,
+        "firmware": firmware,
+    }
+
+
+def _statustexts(frame: pd.DataFrame | None) -> list[TextMessage]:
+    """STATUSTEXT rows as texts; chunks of one long text (same non-zero ``id``) are joined."""
+    texts = _texts(frame, "text", "severity" if frame is not None and "severity" in frame.columns else None)
+    if frame is None or "id" not in frame.columns or not np.any(frame["id"].to_numpy() != 0):
+        return texts
+    ids = [int(i) for i, t in zip(frame["id"].to_numpy(), frame["text"].astype(object).to_numpy())
+           if isinstance(t, str)]
+    joined: list[tuple[TextMessage, int]] = []
+    for text, ident in zip(texts, ids):
+        if ident != 0 and joined and joined[-1][1] == ident:
+            head = joined[-1][0]
+            joined[-1] = (TextMessage(time_s=head.time_s, text=head.text + text.text, severity=head.severity), ident)
+        else:
+            joined.append((text, ident))
+    return [t for t, _ in joined]

@@ -1,0 +1,123 @@
+"""The comparison as one offline HTML page: context (pure) + render (templates/compare.html).
+
+Box plots are inline SVG drawn from numbers computed here (no scripts, no network, printable);
+every text that comes from logs or the database is escaped by the template (autoescape on).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from flightlog.batch.comparison import MAX_PARAM_ROWS, _gains_first, cells_of
+
+PAGE = "compare.html"
+#: box-plot geometry in SVG user units
+PLOT_WIDTH = 720
+LABEL_WIDTH = 230
+ROW_HEIGHT = 22
+AXIS_HEIGHT = 28
+PALETTE = ("#1f6fb4", "#d9822b", "#2e7d32", "#8e44ad", "#b3261e", "#00838f", "#6d4c41", "#546e7a")
+
+
+def _finite(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def nice_ticks(lo: float, hi: float, count: int = 5) -> list[float]:
+    """Round tick values covering [lo, hi]."""
+    if not (_finite(lo) and _finite(hi)) or hi <= lo:
+        return [lo] if _finite(lo) else []
+    raw = (hi - lo) / max(count - 1, 1)
+    magnitude = 10 ** math.floor(math.log10(raw))
+    step = next(m * magnitude for m in (1, 2, 2.5, 5, 10) if m * magnitude >= raw)
+    first = math.floor(lo / step) * step
+    ticks = []
+    t = first
+    while t <= hi + step * 1e-9:
+        if t >= lo - step * 1e-9:
+            ticks.append(round(t, 12))
+        t += step
+    return ticks
+
+
+def box_plot(rows: list[dict]) -> dict:
+    """Geometry of one cell's horizontal box plot; ``rows`` are (key, colour, metric summary)."""
+    lows = [r["metric"]["min"] for r in rows if _finite(r["metric"]["min"])]
+    highs = [r["metric"]["max"] for r in rows if _finite(r["metric"]["max"])]
+    lo, hi = (min(lows), max(highs)) if lows else (0.0, 1.0)
+    if lo >= 0 and lo < 0.25 * hi:
+        lo = 0.0
+    if hi <= lo:
+        hi = lo + (abs(lo) or 1.0)
+    pad = 0.04 * (hi - lo)
+    lo_ax, hi_ax = lo - (pad if lo != 0 else 0), hi + pad
+    inner = PLOT_WIDTH - LABEL_WIDTH - 16
+
+    def x(v: float) -> float:
+        return round(LABEL_WIDTH + (v - lo_ax) / (hi_ax - lo_ax) * inner, 2)
+
+    boxes = []
+    for i, r in enumerate(rows):
+        m = r["metric"]
+        y = AXIS_HEIGHT // 2 + i * ROW_HEIGHT
+        box = {"key": r["key"], "colour": r["colour"], "y": y, "mid": y + ROW_HEIGHT / 2, "n": m["n"],
+               "median": m["median"], "ci_low": m["ci_low"], "ci_high": m["ci_high"], "empty": not m["n"]}
+        if m["n"]:
+            box.update(x_q1=x(m["q1"]), x_q3=x(m["q3"]), x_med=x(m["median"]), x_wlo=x(m["whisker_low"]),
+                       x_whi=x(m["whisker_high"]),
+                       x_cilo=x(m["ci_low"]) if _finite(m["ci_low"]) else None,
+                       x_cihi=x(m["ci_high"]) if _finite(m["ci_high"]) else None,
+                       outliers=[x(v) for v in m["outliers"]])
+        boxes.append(box)
+    height = AXIS_HEIGHT // 2 + len(rows) * ROW_HEIGHT + AXIS_HEIGHT
+    ticks = [{"x": x(t), "label": f"{t:g}"} for t in nice_ticks(lo_ax, hi_ax)]
+    return {"width": PLOT_WIDTH, "height": height, "axis_y": height - AXIS_HEIGHT + 4, "x0": LABEL_WIDTH,
+            "x1": PLOT_WIDTH - 16, "ticks": ticks, "boxes": boxes, "label_x": LABEL_WIDTH - 8}
+
+
+def build_context(document: dict, *, title: str = "Controller comparison") -> dict:
+    """Everything compare.html shows, from a comparison document (schema flightlog.compare/1)."""
+    from flightlog import __version__
+
+    colours = {g["key"]: PALETTE[i % len(PALETTE)] for i, g in enumerate(document["groups"])}
+    tests = {(t["group"], t["phase"], t["axis"], t["quantity"]): t for t in document["tests"]}
+    cells = []
+    for phase, axis, quantity, unit in cells_of(document):
+        rows, table = [], []
+        for g in document["groups"]:
+            m = next((m for m in g["metrics"] if (m["phase"], m["axis"], m["quantity"]) == (phase, axis, quantity)),
+                     None)
+            if m is None:
+                continue
+            rows.append({"key": g["key"], "colour": colours[g["key"]], "metric": m})
+            t = tests.get((g["key"], phase, axis, quantity))
+            table.append({"key": g["key"], "baseline": g["baseline"], "metric": m, "test": t})
+        cells.append({"id": f"cell-{len(cells)}", "phase": phase, "axis": axis, "quantity": quantity, "unit": unit,
+                      "plot": box_plot(rows), "rows": table})
+    keys = [g["key"] for g in document["groups"]]
+    diffs = _gains_first(document["param_differences"])
+    return {
+        "generator": f"flightlog {__version__}",
+        "title": title,
+        "document": document,
+        "by": document["by"],
+        "statistic": document["statistic"],
+        "baseline": document["baseline"],
+        "groups": [dict(g, colour=colours[g["key"]]) for g in document["groups"]],
+        "cells": cells,
+        "significant": document.get("significant", []),
+        "param_keys": keys,
+        "param_rows": [{"name": d["name"], "per_group": [d["values"].get(k) for k in keys]} for d in diffs[:MAX_PARAM_ROWS]],
+        "param_more": max(len(diffs) - MAX_PARAM_ROWS, 0),
+        "failures": document["failures"],
+        "method": document.get("method", {}),
+        "notes": document.get("notes", []),
+    }
+
+
+def render(context: dict) -> str:
+    """The comparison page as one self-contained HTML string."""
+    from flightlog.report.render import environment
+
+    return environment().get_template(PAGE).render(**context)

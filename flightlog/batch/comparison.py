@@ -1,0 +1,220 @@
+"""From stored results to a comparison document (JSON), terminal tables and the HTML page.
+
+``comparison_document`` is the single source of every number shown: the JSON output is that
+document, the tables and the HTML page are views of it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+from evaluation.compare import Comparison, compare_groups
+from flightlog.batch.grouping import assign_groups, group_logs, group_params
+from flightlog.batch.store import STATISTICS, ResultStore
+from flightlog.errors import UsageError
+
+SCHEMA = "flightlog.compare/1"
+#: parameter differences shown in tables / HTML before "... and N more" (JSON has them all)
+MAX_PARAM_ROWS = 40
+
+
+def compare_store(store: ResultStore, *, by: str = "firmware", statistic: str = "mean_abs_error",
+                  baseline: str | None = None, seed: int = 0, n_resamples: int = 2000,
+                  alpha: float = 0.05) -> dict[str, Any]:
+    """Group the stored flights ``by`` a key and compare them; returns the comparison document.
+
+    Raises :class:`~flightlog.errors.UsageError` for an unknown statistic or baseline.
+    """
+    if statistic not in STATISTICS:
+        raise UsageError(f"--metric must be one of {', '.join(STATISTICS)}, not {statistic!r}")
+    rows = store.metric_rows()
+    failures = store.failures().to_dict("records")
+    if rows.empty:
+        return _empty_document(by, statistic, store, failures)
+    grouped, order = assign_groups(rows, by)
+    if baseline is not None and baseline not in order:
+        raise UsageError(f"--baseline {baseline!r} is not a group; groups are: {'; '.join(order)}")
+    params = group_params(grouped, store.params(grouped["log_id"].unique()))
+    comparison = compare_groups(grouped, statistic=statistic, baseline=baseline, group_order=order, seed=seed,
+                                n_resamples=n_resamples, alpha=alpha, group_params=params)
+    return comparison_document(comparison, by=by, logs=group_logs(grouped), failures=failures,
+                               database=store.path)
+
+
+def _empty_document(by: str, statistic: str, store: ResultStore, failures: list) -> dict[str, Any]:
+    return {"schema": SCHEMA, "database": store.path, "by": by, "statistic": statistic, "baseline": None,
+            "groups": [], "tests": [], "param_differences": [], "failures": _failures(failures),
+            "notes": ["no stored metrics to compare"]}
+
+
+def _failures(records: list[dict]) -> list[dict]:
+    return [{"path": f["path"], "error_type": f["error_type"], "error": f["error"]} for f in records]
+
+
+def comparison_document(comparison: Comparison, *, by: str, logs: dict[str, list[dict]],
+                        failures: list[dict], database: str | None = None) -> dict[str, Any]:
+    """The comparison as plain JSON types (schema flightlog.compare/1)."""
+    groups = []
+    for g in comparison.groups:
+        groups.append({
+            "key": g.key,
+            "baseline": g.key == comparison.baseline,
+            "n_logs": g.n_logs,
+            "flights": g.n_flights,
+            "logs": logs.get(g.key, []),
+            "metrics": [
+                {"phase": c.phase, "axis": c.axis, "quantity": c.quantity, "unit": c.unit,
+                 "statistic": c.statistic, "n": c.n, "median": c.median, "ci_low": c.ci_low, "ci_high": c.ci_high,
+                 "mean": c.mean, "q1": c.q1, "q3": c.q3, "whisker_low": c.whisker_low,
+                 "whisker_high": c.whisker_high, "min": c.minimum, "max": c.maximum,
+                 "outliers": list(c.outliers), "values": list(c.values)}
+                for c in g.cells
+            ],
+        })
+    tests = [
+        {"phase": t.phase, "axis": t.axis, "quantity": t.quantity, "statistic": t.statistic, "group": t.group,
+         "baseline": t.baseline, "n": t.n, "n_baseline": t.n_baseline, "median": t.median,
+         "median_baseline": t.median_baseline, "median_difference": t.median_difference,
+         "u_statistic": t.u_statistic, "effect": t.effect, "p_value": t.p_value, "p_adjusted": t.p_adjusted,
+         "significant": t.significant, "note": t.note}
+        for t in comparison.tests
+    ]
+    diffs = [{"name": d.name, "values": {key: list(values) for key, values in d.values}}
+             for d in comparison.param_differences]
+    return {
+        "schema": SCHEMA,
+        "database": database,
+        "by": by,
+        "statistic": comparison.statistic,
+        "baseline": comparison.baseline,
+        "method": {
+            "unit": "one value per flight, phase, axis and quantity",
+            "median_ci": f"percentile bootstrap, {comparison.n_resamples} resamples, seed {comparison.seed}, "
+                         f"confidence {comparison.confidence}",
+            "test": "Mann-Whitney U, two-sided, against the baseline group",
+            "correction": f"{comparison.correction}, per group over its cells",
+            "alpha": comparison.alpha,
+        },
+        "groups": groups,
+        "tests": tests,
+        "significant": [t for t in tests if t["significant"]],
+        "param_differences": diffs,
+        "failures": _failures(failures),
+        "notes": [],
+    }
+
+
+# ---------------------------------------------------------------------- terminal tables
+def _f(value: Any, digits: int = 4) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    v = float(value)
+    if v == 0:
+        return "0"
+    mag = math.floor(math.log10(abs(v)))
+    if mag >= 6 or mag < -3:
+        return f"{v:.{digits - 1}e}"
+    return f"{v:.{max(digits - 1 - mag, 0)}f}"
+
+
+def _p(value: Any) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return f"{value:.2g}" if value >= 1e-3 else f"{value:.1e}"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]], right: Sequence[bool]) -> list[str]:
+    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)]
+
+    def line(cells: Sequence[str]) -> str:
+        return "  ".join(c.rjust(w) if r else c.ljust(w) for c, w, r in zip(cells, widths, right)).rstrip()
+
+    return [line(header), line(["-" * w for w in widths]), *(line(r) for r in rows)]
+
+
+def cells_of(document: dict) -> list[tuple[str, str, str, str]]:
+    """(phase, axis, quantity, unit) of every compared cell, in the document's order."""
+    seen: dict[tuple[str, str, str], str] = {}
+    for test_or_metric in [m for g in document["groups"] for m in g["metrics"]]:
+        seen.setdefault((test_or_metric["phase"], test_or_metric["axis"], test_or_metric["quantity"]),
+                        test_or_metric["unit"])
+    from evaluation.compare import _cell_order
+
+    return [(*cell, seen[cell]) for cell in sorted(seen, key=_cell_order)]
+
+
+def render_text(document: dict) -> str:
+    """Readable tables for the terminal."""
+    out: list[str] = []
+    by, stat = document["by"], document["statistic"]
+    out.append(f"comparison by {by}: {stat} per flight; median [95% bootstrap CI]; "
+               f"p = Mann-Whitney U vs baseline; p adj = {document.get('method', {}).get('correction', 'holm')} "
+               f"({sum(1 for t in document['tests'] if t['p_value'] is not None)} test(s))")
+    if not document["groups"]:
+        out.append("no stored metrics to compare")
+    else:
+        out.append("")
+        rows = [[("* " if g["baseline"] else "  ") + g["key"], str(g["n_logs"]), str(g["flights"])]
+                for g in document["groups"]]
+        out += _table(["group (* = baseline)", "logs", "flights"], rows, [False, True, True])
+    tests = {(t["group"], t["phase"], t["axis"], t["quantity"]): t for t in document["tests"]}
+    for phase, axis, quantity, unit in cells_of(document):
+        out.append("")
+        out.append(f"{phase} / {axis} {quantity} [{unit}]")
+        rows = []
+        for g in document["groups"]:
+            m = next((m for m in g["metrics"] if (m["phase"], m["axis"], m["quantity"]) == (phase, axis, quantity)),
+                     None)
+            if m is None or not m["n"]:
+                continue
+            t = tests.get((g["key"], phase, axis, quantity))
+            ci = f"[{_f(m['ci_low'])}, {_f(m['ci_high'])}]" if m["n"] >= 2 else ""
+            rows.append([g["key"], str(m["n"]), _f(m["median"]), ci, f"{_f(m['q1'])}..{_f(m['q3'])}",
+                         "baseline" if g["baseline"] else _p(t["p_value"]) if t else "-",
+                         "" if g["baseline"] or not t else _p(t["p_adjusted"]) + (" *" if t["significant"] else "")])
+        out += ["  " + line for line in _table(["group", "n", "median", "95% CI", "IQR", "p", "p adj"], rows,
+                                               [False, True, True, False, False, True, True])]
+    significant = document.get("significant", [])
+    out.append("")
+    if document["groups"]:
+        if significant:
+            out.append(f"significant differences (adjusted p < {document['method']['alpha']}):")
+            for t in significant:
+                direction = "higher" if t["median_difference"] > 0 else "lower"
+                out.append(f"  {t['group']}: {t['phase']} {t['axis']} {t['quantity']} {direction} "
+                           f"({_f(t['median'])} vs {_f(t['median_baseline'])}, p adj {_p(t['p_adjusted'])})")
+        else:
+            out.append("no significant differences against the baseline")
+    diffs = document["param_differences"]
+    if diffs:
+        out.append("")
+        out.append(f"parameter differences ({len(diffs)}):")
+        keys = [g["key"] for g in document["groups"]]
+        rows = [[d["name"], *(_values(d["values"].get(k)) for k in keys)] for d in _gains_first(diffs)[:MAX_PARAM_ROWS]]
+        out += ["  " + line for line in _table(["parameter", *keys], rows, [False] * (len(keys) + 1))]
+        if len(diffs) > MAX_PARAM_ROWS:
+            out.append(f"  ... and {len(diffs) - MAX_PARAM_ROWS} more (see --json)")
+    reports = [(g["key"], log["path"], log["report"]) for g in document["groups"] for log in g["logs"] if log["report"]]
+    if reports:
+        out.append("")
+        out.append("per-log reports:")
+        out += [f"  {path}: {report}" for _, path, report in reports]
+    if document["failures"]:
+        out.append("")
+        out.append(f"failed logs ({len(document['failures'])}):")
+        out += [f"  {f['error']}" if f["error"].startswith(f["path"]) else f"  {f['path']}: {f['error']}"
+                for f in document["failures"]]
+    return "\n".join(out) + "\n"
+
+
+def _values(values: list | None) -> str:
+    if values is None:
+        return "-"
+    return ", ".join("absent" if v is None else _f(v, 6) for v in values) or "-"
+
+
+def _gains_first(diffs: list[dict]) -> list[dict]:
+    from flightlog.batch.params import GAIN_PATTERN
+
+    return sorted(diffs, key=lambda d: (not ("." in d["name"] or GAIN_PATTERN.match(d["name"])), d["name"]))

@@ -1,0 +1,118 @@
+"""Turn stored metric rows into comparison groups (by firmware, parameters, label, directory).
+
+Replay runs form their own groups: a log's ``hybrid`` run lands in group ``"<key> / hybrid"``
+beside the recorded flights of ``"<key>"``, so recorded vs hybrid vs cascade PID is one
+comparison. ``by="run"`` groups by run alone.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Mapping
+
+import pandas as pd
+
+from flightlog.batch.results import RECORDED
+from flightlog.errors import UsageError
+
+GROUP_BY = ("firmware", "params", "gains", "label", "dir", "run")
+RUN_ORDER = (RECORDED, "hybrid", "cascade_pid")
+
+
+def _version_key(text: str) -> tuple:
+    """Natural order for firmware strings ("V3.10" after "V3.9")."""
+    return tuple((0, int(part)) if part.isdigit() else (1, part) for part in re.split(r"(\d+)", text) if part)
+
+
+def _base_key(row: Mapping, by: str) -> str:
+    if by == "firmware":
+        return str(row.get("firmware") or "unknown firmware")
+    if by == "params":
+        return f"params {row.get('param_hash') or 'unknown'}"
+    if by == "gains":
+        return f"gains {row.get('gains_hash') or 'unknown'}"
+    if by == "label":
+        label = row.get("label")
+        return str(label) if label not in (None, "") and not pd.isna(label) else "(no label)"
+    if by == "dir":
+        return str(row.get("directory") or "")
+    if by == "run":
+        return ""
+    raise UsageError(f"--by must be one of {', '.join(GROUP_BY)}, not {by!r}")
+
+
+def group_key(row: Mapping, by: str) -> str:
+    """The group a stored metric row belongs to."""
+    base = _base_key(row, by)
+    run = str(row.get("run") or RECORDED)
+    if by == "run":
+        return run
+    return base if run == RECORDED else f"{base} / {run}"
+
+
+def _run_rank(run: str) -> int:
+    return RUN_ORDER.index(run) if run in RUN_ORDER else len(RUN_ORDER)
+
+
+def assign_groups(rows: pd.DataFrame, by: str) -> tuple[pd.DataFrame, list[str]]:
+    """``rows`` with a ``group`` column (and ``log`` = sha256, ``flight`` = flight index), plus
+    the groups in display order (base key in natural order, recorded before replay runs)."""
+    if by not in GROUP_BY:
+        raise UsageError(f"--by must be one of {', '.join(GROUP_BY)}, not {by!r}")
+    out = rows.copy()
+    records = out.to_dict("records")
+    out["group"] = [group_key(r, by) for r in records]
+    out["log"] = out["sha256"]
+    out["flight"] = out["flight_index"]
+    order_keys = {}
+    for r, key in zip(records, out["group"]):
+        base = _base_key(r, by)
+        version = _version_key(str(r.get("firmware_version") or "")) if by == "firmware" else ()
+        order_keys.setdefault(key, (version, _version_key(base), _run_rank(str(r.get("run") or RECORDED)),
+                                    str(r.get("run"))))
+    order = sorted(order_keys, key=lambda k: order_keys[k])
+    return out, order
+
+
+def group_logs(rows: pd.DataFrame) -> dict[str, list[dict]]:
+    """group key -> its logs (sha256, path, name, firmware, label, run, report path if any)."""
+    out: dict[str, list[dict]] = {}
+    columns = ["group", "sha256", "path", "log_name", "firmware", "label", "run", "report_path"]
+    for r in rows[columns].drop_duplicates(["group", "sha256"]).to_dict("records"):
+        out.setdefault(r["group"], []).append({
+            "sha256": r["sha256"],
+            "path": r["path"],
+            "name": r["log_name"],
+            "firmware": r["firmware"],
+            "label": None if pd.isna(r["label"]) else r["label"],
+            "run": r["run"],
+            "report": find_report(r["path"], r["report_path"]),
+        })
+    return out
+
+
+def find_report(path: str, known: object = None) -> str | None:
+    """The per-log HTML report: the one recorded at batch time if it still exists, else one
+    beside the log (``LOG.html`` or ``LOG.bin.html``)."""
+    if isinstance(known, str) and known and Path(known).is_file():
+        return known
+    p = Path(path)
+    for candidate in (p.with_suffix(".html"), p.with_name(p.name + ".html")):
+        if candidate.is_file():
+            return str(candidate)
+    return None
+
+
+def group_params(rows: pd.DataFrame, params_by_log: Mapping[int, Mapping[str, float]]) -> dict[str, list[dict]]:
+    """group key -> the parameter sets of its logs; a replay run's group also gets that run's
+    controller gains as ``<run>.<gain>`` entries."""
+    out: dict[str, list[dict]] = {}
+    for r in rows[["group", "log_id", "run", "gains_json"]].drop_duplicates(["group", "log_id"]).to_dict("records"):
+        params = dict(params_by_log.get(int(r["log_id"]), {}))
+        if r["run"] != RECORDED and isinstance(r["gains_json"], str):
+            for name, value in json.loads(r["gains_json"]).items():
+                params[f"{r['run']}.{name}"] = value
+        out.setdefault(r["group"], []).append(params)
+    return out

@@ -1,0 +1,74 @@
+"""Picklable records passed between the batch client and its workers."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+#: name of the run holding the metrics of the logged flight itself
+RECORDED = "recorded"
+#: replay run names accepted by ``--replay`` (CLI spelling -> stored run name)
+REPLAY_RUNS = {"hybrid": "hybrid", "cascade-pid": "cascade_pid", "cascade_pid": "cascade_pid"}
+
+
+@dataclass(frozen=True)
+class LogTask:
+    """One log to evaluate: ``runs`` lists the run names still missing from the store."""
+
+    path: str
+    sha256: str
+    tool_version: str
+    runs: tuple[str, ...] = (RECORDED,)
+    label: str | None = None
+    report_path: str | None = None
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One evaluated run of a log: the recorded flight or a replay through one controller.
+
+    ``document`` holds ``{"flights": [...]}`` in the flightlog.metrics/1 shape; ``gains`` the
+    controller gains the run used; ``fidelity`` (replay only) ``{axis: {"rmse", "unit"}}``.
+    """
+
+    name: str
+    document: Mapping[str, Any]
+    gains: Mapping[str, float] = field(default_factory=dict)
+    fidelity: Mapping[str, Any] | None = None
+
+
+@dataclass(frozen=True)
+class LogResult:
+    """Everything the store keeps about one successfully evaluated log."""
+
+    task: LogTask
+    format: str
+    size_bytes: int
+    vehicle: str
+    firmware: str
+    firmware_version: str
+    params: Mapping[str, float]
+    param_hash: str
+    gains_hash: str
+    runs: tuple[RunResult, ...]
+    issues: tuple[Mapping[str, Any], ...] = ()
+    elapsed_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return True
+
+
+@dataclass(frozen=True)
+class LogFailure:
+    """A log that could not be evaluated, with the error text (``error``) and its type."""
+
+    task: LogTask
+    error_type: str
+    error: str
+    detail: str = ""
+    elapsed_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return False

@@ -1,0 +1,203 @@
+"""Run :func:`~flightlog.batch.worker.evaluate_log` over many logs and store each result.
+
+Workers only compute; this (client) process writes every result to the store as soon as it
+arrives, one transaction per log. Logs whose runs are all stored already (same sha256 and tool
+version) are skipped before any work is sent out.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+from flightlog.batch.discover import Discovery
+from flightlog.batch.results import RECORDED, LogFailure, LogResult, LogTask
+from flightlog.batch.store import ResultStore
+from flightlog.batch.worker import evaluate_log
+
+#: called after each log: (outcome, done so far, total to evaluate)
+ProgressCallback = Callable[[LogResult | LogFailure, int, int], None]
+
+
+@dataclass(frozen=True)
+class BatchSummary:
+    """How a batch went: counts, the failures (path, error) and the wall time."""
+
+    evaluated: int
+    skipped: int
+    failures: tuple[tuple[str, str], ...]
+    ignored_files: int
+    elapsed_s: float
+    workers: str = ""
+    logs: tuple[str, ...] = field(default=())
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures
+
+    @property
+    def logs_per_s(self) -> float:
+        return self.evaluated / self.elapsed_s if self.elapsed_s > 0 else float("nan")
+
+
+def file_sha256(path: str | Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for chunk in iter(lambda: handle.read(1 << 22), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def report_beside(path: str | Path) -> str | None:
+    """The HTML report of a log when one lies beside it (``LOG.html`` or ``LOG.bin.html``)."""
+    p = Path(path)
+    for candidate in (p.with_suffix(".html"), p.with_name(p.name + ".html")):
+        if candidate.is_file():
+            return str(candidate)
+    return None
+
+
+def plan_tasks(discovery: Discovery, store: ResultStore, *, tool_version: str, runs: Sequence[str],
+               label: str | None) -> tuple[list[LogTask], int, list[LogFailure]]:
+    """(tasks to run, number skipped as already stored, failures found before running)."""
+    tasks: list[LogTask] = []
+    failures: list[LogFailure] = []
+    skipped = 0
+    for rejected in discovery.rejected:
+        task = LogTask(path=rejected.path, sha256="", tool_version=tool_version, runs=(), label=label)
+        failures.append(LogFailure(task, "UnreadableLogError", f"{rejected.path}: {rejected.reason}"))
+    for found in discovery.logs:
+        base = LogTask(path=found.path, sha256="", tool_version=tool_version, runs=(), label=label)
+        try:
+            sha = file_sha256(found.path)
+        except OSError as exc:
+            failures.append(LogFailure(base, "UnreadableLogError", f"{found.path}: cannot be read ({exc})"))
+            continue
+        missing = tuple(name for name in runs if name not in store.stored_runs(sha, tool_version))
+        if not missing:
+            skipped += 1
+            continue
+        tasks.append(LogTask(path=found.path, sha256=sha, tool_version=tool_version, runs=missing,
+                             label=label, report_path=report_beside(found.path)))
+    return tasks, skipped, failures
+
+
+def run_batch(
+    discovery: Discovery,
+    store: ResultStore,
+    *,
+    jobs: int | None = None,
+    label: str | None = None,
+    replay: Iterable[str] = (),
+    scheduler: str | None = None,
+    tool_version: str | None = None,
+    on_result: ProgressCallback | None = None,
+    on_planned: Callable[[int, int], None] | None = None,
+) -> BatchSummary:
+    """Evaluate every log of ``discovery`` not yet in ``store`` and store each outcome.
+
+    Parameters
+    ----------
+    jobs : int, optional
+        Worker processes of the local pool (default: the number of cores); ``0`` evaluates in
+        this process (no pool). Ignored with ``scheduler``.
+    label : str, optional
+        A user label stored with every log evaluated in this batch.
+    replay : iterable of str
+        Replay runs to add (``"hybrid"``, ``"cascade_pid"``) beside the recorded metrics.
+    scheduler : str, optional
+        Address of a running Dask distributed scheduler (``tcp://host:port``): the work runs on
+        its workers; results still come back here to be written.
+    on_result : callable, optional
+        Called after each log is stored (or has failed) with (outcome, done, total).
+    on_planned : callable, optional
+        Called once with (logs to evaluate, logs skipped) before work starts.
+    """
+    from flightlog import __version__
+
+    start = time.perf_counter()
+    version = tool_version or __version__
+    runs = (RECORDED, *[name for name in replay if name != RECORDED])
+    tasks, skipped, early_failures = plan_tasks(discovery, store, tool_version=version, runs=runs, label=label)
+    total = len(tasks) + len(early_failures)
+    if on_planned is not None:
+        on_planned(total, skipped)
+    failures: list[tuple[str, str]] = []
+    done = 0
+
+    def record(outcome: LogResult | LogFailure) -> None:
+        nonlocal done
+        if isinstance(outcome, LogResult):
+            store.write_result(outcome)
+        else:
+            store.write_failure(outcome)
+            failures.append((outcome.task.path, outcome.error))
+        done += 1
+        if on_result is not None:
+            on_result(outcome, done, total)
+
+    for failure in early_failures:
+        record(failure)
+    if scheduler:
+        workers = f"dask {scheduler}"
+        _run_dask(tasks, scheduler, record)
+    elif jobs == 0:
+        workers = "in-process"
+        for task in tasks:
+            record(evaluate_log(task))
+    else:
+        n = jobs or os.cpu_count() or 1
+        workers = f"{n} process{'es' if n != 1 else ''}"
+        _run_pool(tasks, n, record)
+    return BatchSummary(
+        evaluated=len(tasks),
+        skipped=skipped,
+        failures=tuple(failures),
+        ignored_files=discovery.ignored,
+        elapsed_s=time.perf_counter() - start,
+        workers=workers,
+        logs=tuple(t.path for t in tasks),
+    )
+
+
+def _lost(task: LogTask, exc: BaseException) -> LogFailure:
+    """A log whose worker died (or was lost) before returning anything."""
+    return LogFailure(task, type(exc).__name__, f"{task.path}: worker lost while evaluating ({exc})")
+
+
+def _run_pool(tasks: list[LogTask], jobs: int, record: Callable[[LogResult | LogFailure], None]) -> None:
+    if not tasks:
+        return
+    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
+        futures: dict[Future, LogTask] = {pool.submit(evaluate_log, task): task for task in tasks}
+        try:
+            for future in as_completed(futures):
+                exc = future.exception()
+                record(_lost(futures[future], exc) if exc is not None else future.result())
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+
+
+def _run_dask(tasks: list[LogTask], address: str, record: Callable[[LogResult | LogFailure], None]) -> None:
+    from distributed import Client
+    from distributed import as_completed as dask_completed
+
+    if not tasks:
+        return
+    with Client(address, set_as_default=False) as client:
+        futures = client.map(evaluate_log, tasks, pure=False)
+        by_key = {future.key: task for future, task in zip(futures, tasks)}
+        try:
+            for future in dask_completed(futures, loop=client.loop):
+                exc = future.exception()
+                record(_lost(by_key[future.key], exc) if exc is not None else future.result())
+        except BaseException:
+            client.cancel(futures)
+            raise

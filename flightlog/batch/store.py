@@ -1,0 +1,436 @@
+"""The SQLite result store: versioned schema, migrations, one transaction per log.
+
+Tables (schema version 1)::
+
+    schema_version(version)                       one row
+    logs(id, sha256, tool_version, path, name, directory, format, size_bytes, vehicle,
+         firmware, firmware_version, param_hash, gains_hash, gains_json, label, n_flights,
+         issues_json, report_path, evaluated_at, elapsed_s)       UNIQUE(sha256, tool_version)
+    params(log_id, name, value)                   the log's final parameter values
+    runs(id, log_id, name, gains_json, fidelity_json, document_json)  UNIQUE(log_id, name)
+    metrics(id, run_id, flight_index, flight_start_s, flight_end_s, phase, phase_start_s,
+            phase_end_s, phase_source, axis, quantity, unit, desired, actual, scale, n,
+            coverage, excluded, mean_abs_error, std_error, percent_of_mean_actual, bias,
+            rmse, max_abs_error, p95_abs_error)
+    failures(id, path, sha256, tool_version, label, error_type, error, detail, failed_at)
+                                                  UNIQUE(path, tool_version)
+    metric_rows                                   view: metrics joined with run and log
+
+The database runs in WAL mode with a busy timeout, so several processes can write to it at
+once; every write is one ``BEGIN IMMEDIATE`` transaction, so a killed run leaves whole logs only.
+A database written by a newer flightlog (higher schema version) is refused, never altered.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping
+
+import pandas as pd
+
+from flightlog.batch.results import LogFailure, LogResult, RunResult
+from flightlog.errors import FlightLogError
+
+SCHEMA_VERSION = 1
+#: seconds a writer waits for another writer's lock before giving up
+DEFAULT_TIMEOUT_S = 60.0
+
+METRIC_FIELDS = (
+    "axis", "quantity", "unit", "desired", "actual", "scale", "n", "coverage", "excluded",
+    "mean_abs_error", "std_error", "percent_of_mean_actual", "bias", "rmse", "max_abs_error",
+    "p95_abs_error",
+)
+#: the statistics a comparison can be made on
+STATISTICS = ("mean_abs_error", "std_error", "percent_of_mean_actual", "bias", "rmse",
+              "max_abs_error", "p95_abs_error")
+
+
+class StoreError(FlightLogError, RuntimeError):
+    """The result database cannot be used (locked beyond the timeout, not a database)."""
+
+
+class StoreVersionError(StoreError):
+    """The database was written by a newer flightlog whose schema this version does not know."""
+
+
+_SCHEMA_V1 = """
+CREATE TABLE logs (
+    id INTEGER PRIMARY KEY,
+    sha256 TEXT NOT NULL,
+    tool_version TEXT NOT NULL,
+    path TEXT NOT NULL,
+    name TEXT NOT NULL,
+    directory TEXT NOT NULL,
+    format TEXT,
+    size_bytes INTEGER,
+    vehicle TEXT,
+    firmware TEXT,
+    firmware_version TEXT,
+    param_hash TEXT,
+    gains_hash TEXT,
+    gains_json TEXT,
+    label TEXT,
+    n_flights INTEGER NOT NULL DEFAULT 0,
+    issues_json TEXT,
+    report_path TEXT,
+    evaluated_at TEXT NOT NULL,
+    elapsed_s REAL,
+    UNIQUE (sha256, tool_version)
+);
+CREATE TABLE params (
+    log_id INTEGER NOT NULL REFERENCES logs(id) ON DELETE CASCADE,
+    name TEXT NOT NULL,
+    value REAL,
+    PRIMARY KEY (log_id, name)
+) WITHOUT ROWID;
+CREATE TABLE runs (
+    id INTEGER PRIMARY KEY,
+    log_id INTEGER NOT NULL REFERENCES logs(id) ON DELETE CASCADE,
+    name TEXT NOT NULL,
+    gains_json TEXT,
+    fidelity_json TEXT,
+    document_json TEXT NOT NULL,
+    UNIQUE (log_id, name)
+);
+CREATE TABLE metrics (
+    id INTEGER PRIMARY KEY,
+    run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
+    flight_index INTEGER NOT NULL,
+    flight_start_s REAL,
+    flight_end_s REAL,
+    phase TEXT NOT NULL,
+    phase_start_s REAL,
+    phase_end_s REAL,
+    phase_source TEXT,
+    axis TEXT NOT NULL,
+    quantity TEXT NOT NULL,
+    unit TEXT,
+    desired TEXT,
+    actual TEXT,
+    scale REAL,
+    n INTEGER,
+    coverage REAL,
+    excluded TEXT,
+    mean_abs_error REAL,
+    std_error REAL,
+    percent_of_mean_actual REAL,
+    bias REAL,
+    rmse REAL,
+    max_abs_error REAL,
+    p95_abs_error REAL
+);
+CREATE INDEX metrics_run ON metrics(run_id);
+CREATE TABLE failures (
+    id INTEGER PRIMARY KEY,
+    path TEXT NOT NULL,
+    sha256 TEXT,
+    tool_version TEXT NOT NULL,
+    label TEXT,
+    error_type TEXT NOT NULL,
+    error TEXT NOT NULL,
+    detail TEXT,
+    failed_at TEXT NOT NULL,
+    UNIQUE (path, tool_version)
+);
+CREATE VIEW metric_rows AS
+    SELECT l.id AS log_id, l.sha256, l.path, l.name AS log_name, l.directory, l.format,
+           l.vehicle, l.firmware, l.firmware_version, l.param_hash, l.gains_hash, l.label,
+           l.tool_version, l.report_path, r.id AS run_id, r.name AS run, r.gains_json,
+           m.flight_index, m.flight_start_s, m.flight_end_s, m.phase, m.phase_start_s,
+           m.phase_end_s, m.phase_source, m.axis, m.quantity, m.unit, m.desired, m.actual,
+           m.scale, m.n, m.coverage, m.excluded, m.mean_abs_error, m.std_error,
+           m.percent_of_mean_actual, m.bias, m.rmse, m.max_abs_error, m.p95_abs_error
+    FROM metrics m JOIN runs r ON r.id = m.run_id JOIN logs l ON l.id = r.log_id;
+"""
+
+#: version -> function(connection) bringing the schema from version-1 to version
+MIGRATIONS: dict[int, Callable[[sqlite3.Connection], None]] = {
+    1: lambda con: _executescript_in_transaction(con, _SCHEMA_V1),
+}
+
+
+def _executescript_in_transaction(con: sqlite3.Connection, script: str) -> None:
+    # executescript() would COMMIT first; run statement by statement inside our transaction
+    for statement in script.split(";"):
+        if statement.strip():
+            con.execute(statement)
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def _num(value: Any) -> float | int | None:
+    """A number SQLite can store, NaN/inf and non-numbers as NULL."""
+    if value is None or isinstance(value, bool):
+        return None if value is None else int(value)
+    if isinstance(value, int):
+        return value
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+def _text(value: Any) -> str | None:
+    if value is None:
+        return None
+    if isinstance(value, str):
+        return value
+    return json.dumps(value, sort_keys=True, default=str)
+
+
+def _json(value: Any) -> str:
+    from flightlog.jsonout import dumps
+
+    return dumps(value, indent=None)
+
+
+class ResultStore:
+    """Reads and writes one result database. Use as a context manager, or call :meth:`close`.
+
+    Parameters
+    ----------
+    path : path-like or ":memory:"
+        The SQLite file (created with the current schema when missing).
+    timeout_s : float
+        How long a write waits for another process's lock (SQLite busy timeout).
+    """
+
+    def __init__(self, path: str | Path, *, timeout_s: float = DEFAULT_TIMEOUT_S):
+        self.path = str(path)
+        try:
+            self._con = sqlite3.connect(self.path, timeout=timeout_s, isolation_level=None)
+            self._con.execute(f"PRAGMA busy_timeout = {int(timeout_s * 1000)}")
+            if self.path != ":memory:":
+                self._con.execute("PRAGMA journal_mode = WAL")
+            self._con.execute("PRAGMA foreign_keys = ON")
+            self._con.execute("PRAGMA synchronous = NORMAL")
+            self._migrate()
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(f"{self.path}: cannot be used as a result database ({exc})") from exc
+
+    # ------------------------------------------------------------------ lifecycle
+    def close(self) -> None:
+        self._con.close()
+
+    def __enter__(self) -> "ResultStore":
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def _transaction(self) -> "_Transaction":
+        return _Transaction(self._con)
+
+    # ------------------------------------------------------------------ schema
+    @property
+    def schema_version(self) -> int:
+        return _read_version(self._con)
+
+    def _migrate(self) -> None:
+        with self._transaction() as con:
+            version = _read_version(con)
+            if version > SCHEMA_VERSION:
+                raise StoreVersionError(
+                    f"{self.path}: result database has schema version {version}, written by a newer "
+                    f"flightlog; this flightlog knows versions up to {SCHEMA_VERSION} (upgrade flightlog "
+                    "or use another --db)"
+                )
+            if version == SCHEMA_VERSION:
+                return
+            if version == 0:
+                con.execute("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)")
+            for target in range(version + 1, SCHEMA_VERSION + 1):
+                MIGRATIONS[target](con)
+            con.execute("DELETE FROM schema_version")
+            con.execute("INSERT INTO schema_version (version) VALUES (?)", (SCHEMA_VERSION,))
+
+    # ------------------------------------------------------------------ writes
+    def stored_runs(self, sha256: str, tool_version: str) -> set[str]:
+        """Names of the runs already stored for the log with this hash and tool version."""
+        rows = self._con.execute(
+            "SELECT r.name FROM runs r JOIN logs l ON l.id = r.log_id WHERE l.sha256 = ? AND l.tool_version = ?",
+            (sha256, tool_version),
+        ).fetchall()
+        return {r[0] for r in rows}
+
+    def write_result(self, result: LogResult) -> int:
+        """Store one evaluated log and its runs in one transaction; returns the log id.
+
+        Runs already stored for the same (sha256, tool version) are left as they are, so two
+        writers storing the same log never duplicate rows.
+        """
+        task = result.task
+        path = Path(task.path)
+        gains = result.runs[0].gains if result.runs else {}
+        n_flights = max((len(run.document.get("flights", ())) for run in result.runs), default=0)
+        with self._transaction() as con:
+            row = con.execute(
+                "SELECT id FROM logs WHERE sha256 = ? AND tool_version = ?", (task.sha256, task.tool_version)
+            ).fetchone()
+            if row is None:
+                cur = con.execute(
+                    "INSERT INTO logs (sha256, tool_version, path, name, directory, format, size_bytes, "
+                    "vehicle, firmware, firmware_version, param_hash, gains_hash, gains_json, label, "
+                    "n_flights, issues_json, report_path, evaluated_at, elapsed_s) "
+                    "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                    (task.sha256, task.tool_version, str(path), path.name, str(path.parent), result.format,
+                     result.size_bytes, result.vehicle, result.firmware, result.firmware_version,
+                     result.param_hash, result.gains_hash, _json(gains), task.label, n_flights,
+                     _json(list(result.issues)), task.report_path, _now(), result.elapsed_s),
+                )
+                log_id = int(cur.lastrowid)
+                con.executemany(
+                    "INSERT INTO params (log_id, name, value) VALUES (?,?,?)",
+                    [(log_id, name, _num(value)) for name, value in sorted(result.params.items())],
+                )
+            else:
+                log_id = int(row[0])
+            have = {r[0] for r in con.execute("SELECT name FROM runs WHERE log_id = ?", (log_id,))}
+            for run in result.runs:
+                if run.name not in have:
+                    self._insert_run(con, log_id, run)
+            con.execute("DELETE FROM failures WHERE tool_version = ? AND (path = ? OR sha256 = ?)",
+                        (task.tool_version, str(path), task.sha256))
+        return log_id
+
+    @staticmethod
+    def _insert_run(con: sqlite3.Connection, log_id: int, run: RunResult) -> None:
+        cur = con.execute(
+            "INSERT INTO runs (log_id, name, gains_json, fidelity_json, document_json) VALUES (?,?,?,?,?)",
+            (log_id, run.name, _json(dict(run.gains)), None if run.fidelity is None else _json(run.fidelity),
+             _json(run.document)),
+        )
+        run_id = int(cur.lastrowid)
+        con.executemany(
+            "INSERT INTO metrics (run_id, flight_index, flight_start_s, flight_end_s, phase, phase_start_s, "
+            "phase_end_s, phase_source, axis, quantity, unit, desired, actual, scale, n, coverage, excluded, "
+            "mean_abs_error, std_error, percent_of_mean_actual, bias, rmse, max_abs_error, p95_abs_error) "
+            "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+            list(_metric_tuples(run_id, run.document)),
+        )
+
+    def write_failure(self, failure: LogFailure) -> None:
+        """Record (or replace) the failure of one path for this tool version."""
+        task = failure.task
+        with self._transaction() as con:
+            con.execute(
+                "INSERT INTO failures (path, sha256, tool_version, label, error_type, error, detail, failed_at) "
+                "VALUES (?,?,?,?,?,?,?,?) ON CONFLICT (path, tool_version) DO UPDATE SET "
+                "sha256 = excluded.sha256, label = excluded.label, error_type = excluded.error_type, "
+                "error = excluded.error, detail = excluded.detail, failed_at = excluded.failed_at",
+                (task.path, task.sha256 or None, task.tool_version, task.label, failure.error_type,
+                 failure.error, failure.detail, _now()),
+            )
+
+    # ------------------------------------------------------------------ reads
+    def counts(self) -> dict[str, int]:
+        """Row counts of every table."""
+        return {
+            table: int(self._con.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0])
+            for table in ("logs", "params", "runs", "metrics", "failures")
+        }
+
+    def logs(self) -> pd.DataFrame:
+        """One row per stored log (without parameters)."""
+        return pd.read_sql_query("SELECT * FROM logs ORDER BY path, id", self._con)
+
+    def failures(self) -> pd.DataFrame:
+        """One row per failed path: path, error_type, error, detail, failed_at."""
+        return pd.read_sql_query("SELECT * FROM failures ORDER BY path", self._con)
+
+    def runs(self) -> pd.DataFrame:
+        """One row per stored run (without its document)."""
+        return pd.read_sql_query(
+            "SELECT r.id, r.log_id, l.sha256, l.path, r.name, r.gains_json, r.fidelity_json "
+            "FROM runs r JOIN logs l ON l.id = r.log_id ORDER BY l.path, r.name", self._con
+        )
+
+    def metric_rows(self) -> pd.DataFrame:
+        """Every stored metric with its log and run columns (the ``metric_rows`` view)."""
+        return pd.read_sql_query(
+            "SELECT * FROM metric_rows ORDER BY path, run, flight_index, phase, axis, quantity", self._con
+        )
+
+    def params(self, log_ids: Iterable[int] | None = None) -> dict[int, dict[str, float]]:
+        """log id -> {parameter name: value}."""
+        rows = self._con.execute("SELECT log_id, name, value FROM params").fetchall()
+        wanted = None if log_ids is None else {int(i) for i in log_ids}
+        out: dict[int, dict[str, float]] = {}
+        for log_id, name, value in rows:
+            if wanted is None or log_id in wanted:
+                out.setdefault(int(log_id), {})[name] = value
+        return out
+
+    def integrity_problems(self) -> list[str]:
+        """Consistency checks of the stored data; an empty list when everything holds."""
+        problems: list[str] = []
+        check = self._con.execute("PRAGMA integrity_check").fetchone()[0]
+        if check != "ok":
+            problems.append(f"sqlite integrity_check: {check}")
+        queries = {
+            "runs without a log": "SELECT COUNT(*) FROM runs WHERE log_id NOT IN (SELECT id FROM logs)",
+            "metrics without a run": "SELECT COUNT(*) FROM metrics WHERE run_id NOT IN (SELECT id FROM runs)",
+            "logs without a run": "SELECT COUNT(*) FROM logs WHERE id NOT IN (SELECT log_id FROM runs)",
+            "duplicate logs": "SELECT COUNT(*) - COUNT(DISTINCT sha256 || tool_version) FROM logs",
+        }
+        for what, sql in queries.items():
+            n = int(self._con.execute(sql).fetchone()[0])
+            if n:
+                problems.append(f"{n} {what}")
+        for run_id, document in self._con.execute("SELECT id, document_json FROM runs"):
+            expected = sum(1 for _ in _metric_tuples(run_id, json.loads(document)))
+            stored = int(self._con.execute("SELECT COUNT(*) FROM metrics WHERE run_id = ?", (run_id,)).fetchone()[0])
+            if expected != stored:
+                problems.append(f"run {run_id}: {stored} metric rows stored, its document has {expected}")
+        return problems
+
+
+def _metric_tuples(run_id: int, document: Mapping[str, Any]) -> Iterable[tuple]:
+    for flight in document.get("flights", ()):
+        for phase in flight.get("phases", ()):
+            for metric in phase.get("metrics", ()):
+                yield (
+                    run_id, int(flight.get("index", 0)), _num(flight.get("start_s")), _num(flight.get("end_s")),
+                    str(phase.get("name")), _num(phase.get("start_s")), _num(phase.get("end_s")),
+                    _text(phase.get("source")), str(metric.get("axis")), str(metric.get("quantity", "")),
+                    _text(metric.get("unit")), _text(metric.get("desired")), _text(metric.get("actual")),
+                    _num(metric.get("scale")), _num(metric.get("n")), _num(metric.get("coverage")),
+                    _text(metric.get("excluded")),
+                    *(_num(metric.get(name)) for name in STATISTICS),
+                )
+
+
+def _read_version(con: sqlite3.Connection) -> int:
+    has_table = con.execute(
+        "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'schema_version'"
+    ).fetchone()
+    if not has_table:
+        if con.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()[0]:
+            raise StoreError("database has tables but no schema_version table: not a flightlog result database")
+        return 0
+    row = con.execute("SELECT MAX(version) FROM schema_version").fetchone()
+    return int(row[0] or 0)
+
+
+class _Transaction:
+    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (``ROLLBACK`` on any exception, which propagates)."""
+
+    def __init__(self, con: sqlite3.Connection):
+        self._con = con
+
+    def __enter__(self) -> sqlite3.Connection:
+        self._con.execute("BEGIN IMMEDIATE")
+        return self._con
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self._con.execute("COMMIT")
+        else:
+            self._con.execute("ROLLBACK")

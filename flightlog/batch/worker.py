@@ -1,0 +1,98 @@
+"""Evaluate one log into a picklable :class:`LogResult` (runs in a worker process).
+
+This is the one place where a bad log is caught: any exception while reading or evaluating
+becomes a :class:`LogFailure` carrying the error text, so the batch carries on.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from typing import Any, Mapping
+
+from flightlog.batch.params import controller_gains, param_set_hash, tuning_params
+from flightlog.batch.results import RECORDED, LogFailure, LogResult, LogTask, RunResult
+
+
+def evaluate_log(task: LogTask) -> LogResult | LogFailure:
+    """Read ``task.path`` and compute the runs named in ``task.runs``.
+
+    ``"recorded"`` is the metrics document of the logged flight
+    (:func:`evaluation.document.metrics_document`); other names are replay runs through that
+    controller (``"hybrid"``, ``"cascade_pid"``). Never raises for a bad log.
+    """
+    start = time.perf_counter()
+    try:
+        return _evaluate(task, start)
+    except Exception as exc:  # the batch's one catch-all: recorded with its text, batch goes on
+        return LogFailure(
+            task=task,
+            error_type=type(exc).__name__,
+            error=str(exc) or type(exc).__name__,
+            detail="".join(traceback.format_exception(exc, limit=-4)),
+            elapsed_s=time.perf_counter() - start,
+        )
+
+
+def _evaluate(task: LogTask, start: float) -> LogResult:
+    import flightlog
+
+    log = flightlog.read(task.path)
+    params = {str(k): float(v) for k, v in log.params.items()}
+    gains = controller_gains(params)
+    runs: list[RunResult] = []
+    if RECORDED in task.runs:
+        runs.append(RunResult(RECORDED, _flights_only(_metrics_document(log)), gains=gains))
+    replays = tuple(name for name in task.runs if name != RECORDED)
+    if replays:
+        runs.extend(_replay_runs(log, replays))
+    firmware = log.firmware
+    return LogResult(
+        task=task,
+        format=log.source.format,
+        size_bytes=int(log.source.size_bytes),
+        vehicle=str(log.vehicle),
+        firmware=firmware.string if firmware else "unknown",
+        firmware_version=firmware.version if firmware else "",
+        params=params,
+        param_hash=param_set_hash(tuning_params(params)),
+        gains_hash=param_set_hash(gains),
+        runs=tuple(runs),
+        issues=tuple(issue.to_dict() for issue in log.issues),
+        elapsed_s=time.perf_counter() - start,
+    )
+
+
+def _metrics_document(log: Any) -> Mapping[str, Any]:
+    from evaluation.document import metrics_document
+
+    return metrics_document(log)
+
+
+def _flights_only(document: Mapping[str, Any]) -> dict[str, Any]:
+    """The part of a metrics document the store keeps per run (the log part is stored once)."""
+    return {
+        "schema": document.get("schema"),
+        "flights": list(document.get("flights", ())),
+        "issues": list(document.get("issues", ())),
+    }
+
+
+def _replay_runs(log: Any, names: tuple[str, ...]) -> list[RunResult]:
+    """Replay runs of ``log`` through each controller in ``names`` (flightlog.replay/1 shape)."""
+    from replay.simulate import replay_document
+
+    document = replay_document(log, controllers=[name.replace("_", "-") for name in names])
+    by_name = {run.get("name"): run for run in document.get("runs", ())}
+    runs = []
+    for name in names:
+        run = by_name.get(name)
+        if run is None:
+            raise LookupError(f"replay produced no {name!r} run (it produced {', '.join(map(str, by_name)) or 'none'})")
+        runs.append(RunResult(
+            name,
+            {"schema": document.get("schema"), "flights": list(run.get("flights", ())), "issues": []},
+            gains={str(k): float(v) for k, v in (run.get("gains") or {}).items()},
+            fidelity=run.get("fidelity"),
+        ))
+    return runs

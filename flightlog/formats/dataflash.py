@@ -1,0 +1,361 @@
+"""Reader of binary DataFlash logs (``.bin``): exact as pymavlink 2.4.50, without a Python object
+per message.
+
+Pipeline: pre-scan the FMT records like pymavlink's indexer (:mod:`df_walk`), walk every record
+sequentially in compiled code (offsets and types only), then per message definition copy the
+payload fields column-major in one pass and view them as numpy columns (:mod:`df_decode`).
+Damage never raises: skipped spans, unusable FMTs and a truncated tail become
+:class:`~flightlog.log.ParseIssue` entries (:mod:`df_issues`).
+"""
+
+from __future__ import annotations
+
+import logging
+import mmap
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from flightlog.errors import UnreadableLogError
+from flightlog.formats import df_meta
+from flightlog.formats.df_decode import Layout, column_labels, columns_from_buffer, plan_layout
+from flightlog.formats.df_issues import span_issue, truncated_issue
+from flightlog.formats.df_meta import FMT_DEFINITION, Definition
+from flightlog.formats.df_walk import (
+    CHAR_SIZES,
+    END_TRUNCATED,
+    fill_time,
+    scatter_fields,
+    prescan_fmt_offsets,
+    walk_records,
+)
+from flightlog.formats.dfformat import FMT_LENGTH, FMT_TYPE
+from flightlog.log import ISSUE_BAD_FORMAT, ISSUE_NOTE, MessageFormat, ParsedLog, ParseIssue
+
+#: decoded whatever ``messages`` asks for: the model needs them (GPS for TimeMS-era time)
+METADATA_MESSAGES = frozenset(
+    {"FMT", "FMTU", "UNIT", "MULT", "PARM", "MODE", "EV", "ARM", "MSG", "VER", "ERR", "GPS"})
+
+_GPS_NAME = re.compile(r"GPS\d*")
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class _Segment:
+    """Records of one type id from ``start`` (an FMT offset; -1 = file start) use ``definition``."""
+
+    start: int
+    definition: Definition | None
+
+
+def parse_dataflash(buffer, *, messages: set[str] | None = None, name: str = "<buffer>") -> ParsedLog:
+    """Parse a DataFlash log held in memory.
+
+    Parameters
+    ----------
+    buffer : bytes, bytearray, memoryview, mmap or numpy uint8 array
+        The whole log.
+    messages : set of str, optional
+        Decode only these message names plus :data:`METADATA_MESSAGES`; default all.
+    name : str
+        How to name the input in an error message (a path for :func:`read_dataflash`).
+
+    Returns
+    -------
+    ParsedLog
+        One DataFrame per message name (rows in file order, the FMT column labels plus a float64
+        ``time_s`` in seconds since boot), the formats and the issues found.
+
+    Raises
+    ------
+    flightlog.errors.UnreadableLogError
+        When not a single record can be read.
+    """
+    buf = _as_uint8(buffer)
+    if buf.size == 0:
+        raise UnreadableLogError(name, "is empty (0 bytes)")
+    issues: list[ParseIssue] = []
+    walk, segments = _walk_log(buf, issues)
+    rec_off, rec_type, skip_start, skip_end, end_state, end_offset = walk
+    if len(rec_off) == 0:
+        raise UnreadableLogError(name, "contains no readable DataFlash record")
+    _add_walk_segments(buf, rec_off, rec_type, segments, issues)
+    issues.extend(_span_issues(buf, skip_start, skip_end, segments))
+    if end_state == END_TRUNCATED:
+        type_id = int(buf[end_offset + 2])
+        d = _definition_at(segments, type_id, end_offset)
+        issues.append(truncated_issue(end_offset, type_id, d.name, d.length, len(buf) - end_offset))
+    groups = _group_records(rec_off, rec_type, segments)
+    wanted = None if messages is None else set(messages) | METADATA_MESSAGES
+    frames, formats = _decode(buf, rec_off, groups, wanted, len(rec_off), issues)
+    _attach_units(frames, formats, groups)
+    return ParsedLog(messages=frames, formats=formats, issues=issues, format="dataflash")
+
+
+def read_dataflash(path, *, messages: set[str] | None = None) -> ParsedLog:
+    """Read a DataFlash ``.bin`` file (memory-mapped) with :func:`parse_dataflash`."""
+    p = Path(path)
+    try:
+        handle = open(p, "rb")
+    except OSError as exc:
+        raise UnreadableLogError(p, f"cannot be opened ({exc.strerror or exc})") from exc
+    with handle:
+        size = os.fstat(handle.fileno()).st_size
+        if size == 0:
+            raise UnreadableLogError(p, "is empty (0 bytes)")
+        mapped = _map_read_only(handle.fileno())
+        try:
+            return parse_dataflash(mapped, messages=messages, name=str(p))
+        finally:
+            try:
+                mapped.close()
+            except BufferError:
+                # a view of the map is still referenced (e.g. by a traceback being raised);
+                # the map is released when that view is collected
+                _log.debug("mmap of %s left to the garbage collector", p)
+
+
+def _map_read_only(fileno: int) -> mmap.mmap:
+    if hasattr(mmap, "MAP_PRIVATE"):
+        # MAP_POPULATE: the kernel reads the file in at once instead of page fault by page fault
+        flags = mmap.MAP_PRIVATE | getattr(mmap, "MAP_POPULATE", 0)
+        return mmap.mmap(fileno, 0, flags=flags, prot=mmap.PROT_READ)
+    return mmap.mmap(fileno, 0, access=mmap.ACCESS_READ)
+
+
+def record_index(buffer) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets (int64) and type ids (uint8) of the records :func:`parse_dataflash` reads, in order.
+
+    For tools and tests that need to map rows back to bytes.
+    """
+    buf = _as_uint8(buffer)
+    walk, _ = _walk_log(buf, [])
+    return walk[0], walk[1]
+
+
+def _walk_log(buf: np.ndarray, issues: list[ParseIssue]):
+    """The sequential walk, with pymavlink's pre-scanned formats when they can matter."""
+    # Fast path: walk knowing only FMT. If nothing is skipped, every record's type was defined
+    # by an FMT met earlier on the walk, and pymavlink's pre-scanned formats (which matter only
+    # for records met *before* their type's FMT) cannot change the result.
+    segments: dict[int, list[_Segment]] = {}
+    walk = walk_records(buf, np.zeros(256, dtype=np.int64), CHAR_SIZES, True)
+    if len(walk[2]):
+        segments = _initial_segments(buf, issues)
+        initial_lengths = np.zeros(256, dtype=np.int64)
+        for type_id, segs in segments.items():
+            d = segs[0].definition
+            if d is not None and d.usable:
+                initial_lengths[type_id] = d.length
+        walk = walk_records(buf, initial_lengths, CHAR_SIZES, True)
+    return walk, segments
+
+
+# --------------------------------------------------------------------------- steps
+def _as_uint8(buffer) -> np.ndarray:
+    if isinstance(buffer, np.ndarray):
+        if buffer.dtype != np.uint8 or buffer.ndim != 1:
+            raise TypeError(f"expected a 1-D uint8 array, got {buffer.dtype} with shape {buffer.shape}")
+        return buffer
+    return np.frombuffer(buffer, dtype=np.uint8)
+
+
+def _initial_segments(buf: np.ndarray, issues: list[ParseIssue]) -> dict[int, list[_Segment]]:
+    """Per type id the definition pymavlink starts its walk with (the last pre-scanned FMT)."""
+    offsets = prescan_fmt_offsets(buf)
+    whole = offsets[offsets + FMT_LENGTH <= len(buf)]
+    if len(whole) < len(offsets):  # pymavlink stops reading FMTs at the first cut-short one
+        whole = offsets[: int(np.argmax(offsets + FMT_LENGTH > len(buf)))]
+    segments: dict[int, list[_Segment]] = {}
+    for off, d in zip(whole.tolist(), df_meta.parse_fmt_records(buf, whole)):
+        if d.type_id == FMT_TYPE:
+            continue
+        segments[d.type_id] = [_Segment(-1, d)]
+        _ = off
+    return segments
+
+
+def _add_walk_segments(buf, rec_off, rec_type, segments, issues) -> None:
+    """FMT records met by the walk redefine their type from that offset on."""
+    fmt_offsets = rec_off[rec_type == FMT_TYPE]
+    reported: set[tuple] = set()
+    for off, d in zip(fmt_offsets.tolist(), df_meta.parse_fmt_records(buf, fmt_offsets)):
+        if d.problem and (d.type_id, d.name, d.format, d.length) not in reported:
+            reported.add((d.type_id, d.name, d.format, d.length))
+            issues.append(ParseIssue(ISSUE_BAD_FORMAT, off, FMT_LENGTH,
+                                     f"FMT for type {d.type_id} ({d.name!r}) at offset {off}: {d.problem}; "
+                                     f"its records are skipped as unknown"))
+        if d.type_id == FMT_TYPE:
+            if d.columns != FMT_DEFINITION.columns and ("FMT-labels",) not in reported:
+                reported.add(("FMT-labels",))
+                issues.append(ParseIssue(ISSUE_NOTE, off, FMT_LENGTH,
+                                         f"the log's FMT for FMT labels its fields {','.join(d.columns)!r}; "
+                                         f"FMT records are read with the standard labels "
+                                         f"{','.join(FMT_DEFINITION.columns)!r}"))
+            continue
+        segs = segments.setdefault(d.type_id, [_Segment(-1, None)])
+        if segs[-1].definition != d:
+            segs.append(_Segment(off, d))
+
+
+def _definition_at(segments, type_id: int, offset: int) -> Definition | None:
+    if type_id == FMT_TYPE:
+        return FMT_DEFINITION
+    current = None
+    for seg in segments.get(type_id, ()):
+        if seg.start < offset:
+            current = seg.definition
+    return current
+
+
+def _span_issues(buf, skip_start, skip_end, segments) -> list[ParseIssue]:
+    out = []
+    for s, e in zip(skip_start.tolist(), skip_end.tolist()):
+        known = None
+        if e - s >= 3:
+            d = _definition_at(segments, int(buf[s + 2]), s)
+            known = d is not None and d.usable
+        out.append(span_issue(buf, s, e, known))
+    return out
+
+
+def _group_records(rec_off, rec_type, segments) -> dict[str, list[tuple[Definition, np.ndarray]]]:
+    """Record indices (into the walk's arrays) per message name and definition, file order."""
+    order = np.argsort(rec_type, kind="stable")
+    counts = np.bincount(rec_type, minlength=256)
+    bounds = np.concatenate(([0], np.cumsum(counts)))
+    groups: dict[str, list[tuple[Definition, np.ndarray]]] = {}
+    for type_id in np.flatnonzero(counts).tolist():
+        idx = order[bounds[type_id]:bounds[type_id + 1]]
+        if type_id == FMT_TYPE:
+            groups.setdefault("FMT", []).append((FMT_DEFINITION, idx))
+            continue
+        segs = [s for s in segments[type_id] if s.definition is not None]
+        if len(segs) == 1:
+            parts = [(segs[0].definition, idx)]
+        else:
+            starts = np.array([s.start for s in segs], dtype=np.int64)
+            which = np.searchsorted(starts, rec_off[idx], side="right") - 1
+            by_def: dict[Definition, list[np.ndarray]] = {}
+            for k in np.unique(which).tolist():
+                by_def.setdefault(segs[k].definition, []).append(idx[which == k])
+            parts = [(d, np.sort(np.concatenate(chunks))) for d, chunks in by_def.items()]
+        for d, part in parts:
+            groups.setdefault(d.name, []).append((d, part))
+    return groups
+
+
+def _time_values(d: Definition, cols: dict[str, np.ndarray]) -> np.ndarray | None:
+    """Seconds since boot from a record's own time column (None: the record has none)."""
+    if "TimeUS" in cols:
+        return cols["TimeUS"].astype(np.float64) / 1e6
+    if _GPS_NAME.fullmatch(d.name):  # TimeMS-era GPS: TimeMS is GPS week time; T is boot time
+        return cols["T"].astype(np.float64) / 1e3 if "T" in cols else None
+    if "TimeMS" in cols:
+        return cols["TimeMS"].astype(np.float64) / 1e3
+    return None
+
+
+def _time_columns(d: Definition) -> set[str]:
+    if "TimeUS" in d.columns:
+        return {"TimeUS"}
+    if _GPS_NAME.fullmatch(d.name):
+        return {"T"}
+    return {"TimeMS"}
+
+
+def _decode(buf, rec_off, groups, wanted, n_records, issues):
+    # plan: every (name, definition) group gets its runs in one scatter buffer
+    plans: list[tuple[str, Definition, np.ndarray, Layout, bool]] = []
+    base = 0
+    for msg_name, parts in groups.items():
+        full = wanted is None or msg_name in wanted
+        for d, idx in parts:
+            layout = plan_layout(d, len(idx), base, None if full else _time_columns(d))
+            if not layout.pairs:
+                continue
+            base += layout.total
+            plans.append((msg_name, d, idx, layout, full))
+    rec_group = np.full(n_records, -1, dtype=np.int32)
+    group_first = np.zeros(len(plans), dtype=np.int64)
+    group_count = np.zeros(len(plans), dtype=np.int64)
+    for g, (_, _, idx, layout, _) in enumerate(plans):
+        rec_group[idx] = g
+        group_count[g] = len(layout.pairs)
+    if plans:
+        group_first[1:] = np.cumsum(group_count)[:-1]
+    cat = (lambda name: np.concatenate([getattr(p[3], name) for p in plans]) if plans
+           else np.empty(0, dtype=np.int64))
+    data = scatter_fields(buf, rec_off, rec_group, group_first, group_count,
+                          cat("src"), cat("start"), cat("sizes"), base)
+    del rec_group
+    time_rec = np.full(n_records, np.nan)
+    decoded: dict[str, list[tuple[Definition, np.ndarray, dict[str, np.ndarray]]]] = {}
+    for msg_name, d, idx, layout, full in plans:
+        cols = columns_from_buffer(data, layout)
+        if full:
+            decoded.setdefault(msg_name, []).append((d, idx, cols))
+            _, notes = column_labels(d)
+            for note in notes:
+                issues.append(ParseIssue(ISSUE_NOTE, None, 0, f"{d.name} (type {d.type_id}): {note}"))
+        t = _time_values(d, cols)
+        if t is not None:
+            time_rec[idx] = t
+    fill_time(time_rec)
+    frames: dict[str, pd.DataFrame] = {}
+    formats: dict[str, MessageFormat] = {}
+    for msg_name, parts in decoded.items():
+        pieces = []
+        for d, idx, cols in parts:
+            cols["time_s"] = time_rec[idx]
+            pieces.append((idx, pd.DataFrame(cols, copy=False)))
+        if len(pieces) == 1:
+            frame = pieces[0][1]
+        else:
+            issues.append(ParseIssue(ISSUE_NOTE, None, 0,
+                                     f"{msg_name} is defined {len(pieces)} different ways in this log; "
+                                     f"its frame holds the union of their columns"))
+            position = np.concatenate([p[0] for p in pieces])
+            frame = pd.concat([p[1] for p in pieces], ignore_index=True)
+            frame = frame.iloc[np.argsort(position, kind="stable")].reset_index(drop=True)
+            frame = frame[[c for c in frame.columns if c != "time_s"] + ["time_s"]]
+        frames[msg_name] = frame
+    for msg_name, parts in groups.items():
+        last = max(parts, key=lambda p: int(rec_off[p[1][-1]]))[0]
+        formats[msg_name] = MessageFormat(last.name, last.type_id, last.format, tuple(last.columns), last.length)
+    return frames, formats
+
+
+def _attach_units(frames, formats, groups) -> None:
+    """Fill units, multipliers and instance column from FMTU (UnitIds / MultIds) via UNIT / MULT."""
+    fmtu = frames.get("FMTU")
+    if fmtu is None or not {"FmtType", "UnitIds"} <= set(fmtu.columns):
+        return
+    unit_labels: dict[str, str] = {}
+    if "UNIT" in frames and {"Id", "Label"} <= set(frames["UNIT"].columns):
+        for ident, label in zip(frames["UNIT"]["Id"].tolist(), frames["UNIT"]["Label"].tolist()):
+            unit_labels[chr(int(ident) & 0xFF)] = label
+    mult_values: dict[str, float] = {}
+    if "MULT" in frames and {"Id", "Mult"} <= set(frames["MULT"].columns):
+        for ident, value in zip(frames["MULT"]["Id"].tolist(), frames["MULT"]["Mult"].tolist()):
+            mult_values[chr(int(ident) & 0xFF)] = df_meta.round_multiplier(value)
+    last_by_type: dict[int, tuple[str, str]] = {}
+    mult_ids = fmtu["MultIds"].tolist() if "MultIds" in fmtu.columns else [""] * len(fmtu)
+    for type_id, units, mults in zip(fmtu["FmtType"].tolist(), fmtu["UnitIds"].tolist(), mult_ids):
+        last_by_type[int(type_id)] = (units, mults)
+    for msg_name, fmt in list(formats.items()):
+        ids = last_by_type.get(fmt.type_id)
+        if ids is None:
+            continue
+        unit_ids, mids = ids
+        n = len(fmt.columns)
+        formats[msg_name] = MessageFormat(
+            fmt.name, fmt.type_id, fmt.format, fmt.columns, fmt.length,
+            units=df_meta.column_units(unit_ids, n, unit_labels),
+            multipliers=df_meta.column_multipliers(mids, n, mult_values),
+            instance_column=df_meta.instance_column(unit_ids, fmt.columns),
+        )

@@ -1,0 +1,128 @@
+"""DataFlash message definitions: FMT records, and the FMTU / UNIT / MULT metadata.
+
+Names, format strings and column labels of FMT records are decoded as pymavlink's ``null_term``
+does (UTF-8 with backslash escapes, then cut at the first NUL; labels split on ``,``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightlog.formats.dfformat import FMT_COLUMNS, FMT_FORMAT, FMT_LENGTH, FMT_TYPE, STORAGE
+
+#: record dtype of an FMT payload
+FMT_PAYLOAD = np.dtype({"names": list(FMT_COLUMNS), "formats": ["u1", "u1", "V4", "V16", "V64"]})
+
+
+def null_term(raw: bytes) -> str:
+    """pymavlink's ``null_term``: decode (backslash-escaping bad bytes), cut at the first NUL."""
+    text = raw.decode(errors="backslashreplace")
+    cut = text.find("\0")
+    return text if cut < 0 else text[:cut]
+
+
+@dataclass(frozen=True)
+class Definition:
+    """One message definition as an FMT record gives it.
+
+    Attributes
+    ----------
+    type_id : int
+        Type number being defined.
+    name, format : str
+        Message name and format characters.
+    columns : tuple of str
+        Labels as written (``columns.split(",")``; empty tuple for no labels).
+    length : int
+        Declared record length in bytes, header included.
+    problem : str
+        Empty when records of this definition can be decoded; otherwise why not.
+    """
+
+    type_id: int
+    name: str
+    format: str
+    columns: tuple[str, ...]
+    length: int
+    problem: str = ""
+
+    @property
+    def usable(self) -> bool:
+        return not self.problem
+
+
+def definition_problem(type_id: int, length: int, fmt: str) -> str:
+    """Why records with this FMT cannot be decoded ('' when they can).
+
+    Must agree with ``df_walk._format_length`` (which decides the same on raw bytes).
+    """
+    bad = sorted({c for c in fmt if c not in STORAGE})
+    if bad:
+        return f"unsupported format character(s) {''.join(bad)!r} in format {fmt!r}"
+    size = sum(STORAGE[c].itemsize for c in fmt)
+    if size + 3 != length:
+        return f"declared length {length} does not match format {fmt!r} ({size + 3} bytes)"
+    if type_id == FMT_TYPE and (fmt != FMT_FORMAT or length != FMT_LENGTH):
+        return f"redefines FMT itself as {fmt!r}/{length} (kept the standard FMT)"
+    return ""
+
+
+def parse_fmt_records(buf: np.ndarray, offsets: np.ndarray) -> list[Definition]:
+    """The definitions given by the FMT records at ``offsets`` (each a full 89-byte record)."""
+    if len(offsets) == 0:
+        return []
+    idx = offsets[:, None] + np.arange(3, FMT_LENGTH)[None, :]
+    payloads = np.ascontiguousarray(buf[idx])
+    # logs repeat identical FMT records (one set per log start): decode each distinct one once
+    distinct, inverse = np.unique(payloads.view(f"V{FMT_LENGTH - 3}").ravel(), return_inverse=True)
+    rows = distinct.view(np.uint8).reshape(len(distinct), FMT_LENGTH - 3).view(FMT_PAYLOAD).ravel()
+    parsed: list[Definition] = []
+    for row in rows:
+        type_id = int(row["Type"])
+        length = int(row["Length"])
+        name = null_term(row["Name"].tobytes())
+        fmt = null_term(row["Format"].tobytes())
+        labels = null_term(row["Columns"].tobytes()).split(",")
+        columns = () if labels == [""] else tuple(labels)
+        parsed.append(Definition(type_id, name, fmt, columns, length, definition_problem(type_id, length, fmt)))
+    return [parsed[i] for i in inverse.reshape(-1).tolist()]
+
+
+FMT_DEFINITION = Definition(FMT_TYPE, "FMT", FMT_FORMAT, FMT_COLUMNS, FMT_LENGTH)
+
+
+def round_multiplier(value: float) -> float:
+    """MULT values are float32 stored as double: keep 7 significant digits like pymavlink."""
+    return float("%.7g" % value)
+
+
+def column_units(unit_ids: str, n_columns: int, unit_labels: dict[str, str]) -> tuple[str, ...]:
+    """Unit label per column from FMTU UnitIds ('' where the id is unknown or missing)."""
+    return tuple(unit_labels.get(unit_ids[k], "") if k < len(unit_ids) else "" for k in range(n_columns))
+
+
+def column_multipliers(mult_ids: str, n_columns: int, mult_values: dict[str, float]) -> tuple[float | None, ...]:
+    """FMTU multiplier per column.
+
+    ``'-'`` (no multiplier) and ``'?'`` (ArduPilot: "unknown, not yet specified") give ``None``:
+    applying a made-up 1.0 to the raw value of a scaled field (``c``, ``e`` ...) would yield
+    wrong SI values. Ids the log's MULT records do not define give ``None`` too.
+    """
+    out: list[float | None] = []
+    for k in range(n_columns):
+        ident = mult_ids[k] if k < len(mult_ids) else "-"
+        if ident in ("-", "?"):
+            out.append(None)
+        else:
+            out.append(mult_values.get(ident))
+    return tuple(out)
+
+
+def instance_column(unit_ids: str, columns: tuple[str, ...]) -> str | None:
+    """The column at the first ``#`` of UnitIds (pymavlink honours only that one)."""
+    k = unit_ids.find("#")
+    if 0 <= k < len(columns):
+        return columns[k]
+    return None

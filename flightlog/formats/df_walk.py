@@ -1,0 +1,270 @@
+"""Compiled byte walks over a DataFlash buffer (numba).
+
+Two walks, both following pymavlink 2.4.50:
+
+* :func:`prescan_fmt_offsets` mimics pymavlink's indexer (``dfindexer.scan_offsets``): it learns
+  record lengths only from FMT records met on its way and returns the offsets of the FMT
+  records it took. pymavlink defines its initial formats from exactly these records, which is
+  why a type whose FMT comes later in the file is still known at its earlier records.
+* :func:`walk_records` mimics the sequential ``DFReader_binary._parse_next`` walk: take a record
+  at a header with a known type when the whole record fits, otherwise skip one byte. FMT records
+  met update the length table at once. Beyond pymavlink, a header found *after skipped bytes* is
+  only believed when the next record also starts with ``A3 95`` (or the buffer ends there), so a
+  false header inside garbage cannot swallow real records. On clean contiguous data nothing is
+  skipped and the walk is exactly pymavlink's.
+
+Both work on a ``uint8`` array and never create a Python object per record.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from flightlog.formats.dfformat import FMT_LENGTH, FMT_TYPE, HEAD1, HEAD2, STORAGE
+
+#: byte value of a format character -> payload bytes it takes (0 = unsupported character)
+CHAR_SIZES = np.zeros(256, dtype=np.int64)
+for _char, _dtype in STORAGE.items():
+    CHAR_SIZES[ord(_char)] = _dtype.itemsize
+
+# FMT payload layout (after the 3 header bytes): Type B, Length B, Name n(4), Format N(16), Columns Z(64)
+FMT_TYPE_AT = 3
+FMT_LENGTH_AT = 4
+FMT_FORMAT_AT = 3 + 1 + 1 + 4
+FMT_FORMAT_SIZE = 16
+
+#: walk end states (``WalkResult.end_state``)
+END_CLEAN = 0  # every byte consumed by records (or by skipped spans reaching the end)
+END_TRUNCATED = 1  # a header with a known type whose record does not fit: stopped there
+
+
+@njit(cache=True)
+def _format_length(buf, off, char_sizes):
+    """Record length that FMT record at ``off`` defines, or 0 when the definition is unusable.
+
+    Unusable: an unsupported format character, or a Length field that disagrees with the
+    format (pymavlink cannot unpack such records either).
+    """
+    declared = np.int64(buf[off + FMT_LENGTH_AT])
+    size = np.int64(0)
+    for k in range(FMT_FORMAT_SIZE):
+        ch = buf[off + FMT_FORMAT_AT + k]
+        if ch == 0:
+            break
+        s = char_sizes[ch]
+        if s == 0:
+            return np.int64(0)
+        size += s
+    if size + 3 != declared:
+        return np.int64(0)
+    return declared
+
+
+@njit(cache=True)
+def _prescan(buf, out, store):
+    n = buf.shape[0]
+    lengths = np.zeros(256, dtype=np.int64)
+    lengths[FMT_TYPE] = FMT_LENGTH
+    count = 0
+    i = 0
+    while i + 3 < n:
+        if buf[i] != HEAD1 or buf[i + 1] != HEAD2:
+            i += 1
+            continue
+        mtype = buf[i + 2]
+        if mtype == FMT_TYPE:
+            if i + FMT_LENGTH_AT >= n:
+                break
+            declared = buf[i + FMT_LENGTH_AT]
+            if declared < 3:
+                i += 1
+                continue
+            if buf[i + FMT_TYPE_AT] != FMT_TYPE:  # FMT keeps its 89 bytes (as in walk_records)
+                lengths[buf[i + FMT_TYPE_AT]] = declared
+        mlen = lengths[mtype]
+        if mlen == 0:
+            i += 1
+            continue
+        if mtype == FMT_TYPE:
+            if store:
+                out[count] = i
+            count += 1
+        i += mlen
+    return count
+
+
+def prescan_fmt_offsets(buf):
+    """Offsets of the FMT records pymavlink's indexer takes, in file order (int64 array)."""
+    out = np.empty(buf.shape[0] // FMT_LENGTH + 1, dtype=np.int64)  # FMT records cannot overlap
+    return out[: _prescan(buf, out, True)].copy()
+
+
+@njit(cache=True)
+def _walk(buf, initial_lengths, char_sizes, validate_after_skip, store, rec_off, rec_type, skip_start, skip_end):
+    """One sequential walk; stores what fits in the given arrays when ``store``.
+
+    The output arrays are never reallocated inside the loop (that would make numba manage
+    references on every iteration). Returns (records, spans, end_state, end_offset) counted in
+    full even when the arrays were too small, so the caller can rerun with exact sizes.
+    """
+    n = buf.shape[0]
+    lengths = initial_lengths.copy()
+    lengths[FMT_TYPE] = FMT_LENGTH
+    count = 0
+    nskip = 0
+    skipping = False
+    span_start = 0
+    end_state = END_CLEAN
+    off = 0
+    while n - off >= 3:
+        if buf[off] == HEAD1 and buf[off + 1] == HEAD2:
+            mtype = buf[off + 2]
+            mlen = lengths[mtype]
+            if mlen > 0:
+                if n - off < mlen:
+                    end_state = END_TRUNCATED
+                    break
+                nxt = off + mlen
+                if not (skipping and validate_after_skip and n - nxt >= 2
+                        and (buf[nxt] != HEAD1 or buf[nxt + 1] != HEAD2)):
+                    if skipping:
+                        if store and nskip < skip_start.shape[0]:
+                            skip_start[nskip] = span_start
+                            skip_end[nskip] = off
+                        nskip += 1
+                        skipping = False
+                    if store and count < rec_off.shape[0]:
+                        rec_off[count] = off
+                        rec_type[count] = mtype
+                    count += 1
+                    if mtype == FMT_TYPE:
+                        defined = buf[off + FMT_TYPE_AT]
+                        if defined != FMT_TYPE:
+                            lengths[defined] = _format_length(buf, off, char_sizes)
+                    off = nxt
+                    continue
+        if not skipping:
+            skipping = True
+            span_start = off
+        off += 1
+    if end_state == END_CLEAN and (skipping or off < n):
+        # ran out of bytes while skipping, or 1-2 bytes (no full header) remain: a span to the end
+        if not skipping:
+            span_start = off
+        skipping = True
+        off = n
+    if skipping:
+        if store and nskip < skip_start.shape[0]:
+            skip_start[nskip] = span_start
+            skip_end[nskip] = off
+        nskip += 1
+    return count, nskip, end_state, off
+
+
+def walk_records(buf, initial_lengths, char_sizes=CHAR_SIZES, validate_after_skip=True):
+    """Sequential record walk.
+
+    Parameters
+    ----------
+    buf : uint8 array
+        The whole log.
+    initial_lengths : int64 array (256,)
+        Record length per type id at the start (0 = unknown / unusable type).
+    char_sizes : int64 array (256,)
+        :data:`CHAR_SIZES`.
+    validate_after_skip : bool
+        Believe a header met after skipped bytes only when the next record starts with
+        ``A3 95`` or the buffer ends there.
+
+    Returns
+    -------
+    rec_off : int64 array
+        Offset of every record taken, in file order.
+    rec_type : uint8 array
+        Its type id.
+    skip_start, skip_end : int64 arrays
+        Contiguous skipped spans ``[start, end)``.
+    end_state : int
+        ``END_CLEAN`` or ``END_TRUNCATED``.
+    end_offset : int
+        Where the walk stopped (offset of the truncated record for ``END_TRUNCATED``).
+    """
+    n = buf.shape[0]
+    # first try with room for records averaging >= 16 bytes (real logs: ~40); else count exactly
+    rec_off = np.empty(n // 16 + 16, dtype=np.int64)
+    rec_type = np.empty(n // 16 + 16, dtype=np.uint8)
+    skip_start = np.empty(1024, dtype=np.int64)
+    skip_end = np.empty(1024, dtype=np.int64)
+    count, nskip, end_state, end_offset = _walk(buf, initial_lengths, char_sizes, validate_after_skip, True,
+                                                rec_off, rec_type, skip_start, skip_end)
+    if count > rec_off.shape[0] or nskip > skip_start.shape[0]:
+        rec_off = np.empty(count, dtype=np.int64)
+        rec_type = np.empty(count, dtype=np.uint8)
+        skip_start = np.empty(nskip, dtype=np.int64)
+        skip_end = np.empty(nskip, dtype=np.int64)
+        _walk(buf, initial_lengths, char_sizes, validate_after_skip, True, rec_off, rec_type, skip_start, skip_end)
+    return (rec_off[:count].copy(), rec_type[:count].copy(), skip_start[:nskip].copy(),
+            skip_end[:nskip].copy(), int(end_state), int(end_offset))
+
+
+@njit(cache=True)
+def scatter_fields(buf, rec_off, rec_group, group_first, group_count, field_src, field_dst, field_size, total):
+    """Copy the fields of every record, in one sequential pass over the file, into column runs.
+
+    Record ``i`` belongs to group ``rec_group[i]`` (-1: copy nothing); a group's fields are
+    ``group_first[g] : group_first[g] + group_count[g]`` of the field tables. Field ``k`` of the
+    ``r``-th record of its group (``field_size[k]`` bytes at payload offset ``field_src[k]``) is
+    written at ``field_dst[k] + r * field_size[k]`` of the returned buffer, so each field of a
+    group is one contiguous run that a ``.view(dtype)`` turns into its column.
+    Reading records in file order (not type by type) keeps the reads sequential.
+    """
+    out = np.empty(total, dtype=np.uint8)
+    rows = np.zeros(group_first.shape[0], dtype=np.int64)
+    for i in range(rec_off.shape[0]):
+        g = rec_group[i]
+        if g < 0:
+            continue
+        r = rows[g]
+        rows[g] = r + 1
+        payload = rec_off[i] + 3
+        k0 = group_first[g]
+        for k in range(k0, k0 + group_count[g]):
+            src = payload + field_src[k]
+            fs = field_size[k]
+            dst = field_dst[k] + r * fs
+            if fs == 4:
+                out[dst] = buf[src]
+                out[dst + 1] = buf[src + 1]
+                out[dst + 2] = buf[src + 2]
+                out[dst + 3] = buf[src + 3]
+            elif fs == 2:
+                out[dst] = buf[src]
+                out[dst + 1] = buf[src + 1]
+            elif fs == 1:
+                out[dst] = buf[src]
+            else:
+                for j in range(fs):
+                    out[dst + j] = buf[src + j]
+    return out
+
+
+@njit(cache=True)
+def fill_time(time_rec):
+    """Forward-fill NaNs in place (file order), then give leading NaNs the first value."""
+    n = time_rec.shape[0]
+    last = np.nan
+    first = -1
+    for i in range(n):
+        t = time_rec[i]
+        if np.isnan(t):
+            time_rec[i] = last
+        else:
+            if first < 0:
+                first = i
+            last = t
+    if first > 0:
+        v = time_rec[first]
+        for i in range(first):
+            time_rec[i] = v
+    return first >= 0

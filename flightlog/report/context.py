@@ -1,0 +1,404 @@
+"""Build the report's template context: a pure function of a log and its analysis.
+
+:func:`build_context` reads nothing and writes nothing: it takes the
+:class:`~flightlog.log.FlightLog` and the :class:`~flightlog.report.analysis.ReportInputs`
+(metrics document, signal pairs, responses, replay) and returns plain dicts, lists and
+:class:`~flightlog.report.figures.FigureImage` objects for ``templates/report.html``.
+
+Every number in the tables is taken from the metrics document unchanged (the template shows it
+rounded and keeps the exact value in a ``data-value`` attribute), so the page and the JSON
+always agree. Figures plot decimated series (:mod:`flightlog.report.decimate`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from flightlog.log import FlightLog
+from flightlog.report import figures as fig
+from flightlog.report import logsections
+from flightlog.report.analysis import ReportInputs
+from flightlog.report.decimate import break_gaps, minmax_decimate
+
+#: Tables I-III of the paper: key, title, axes (first group found wins), unit
+PAPER_TABLES: tuple[tuple[str, str, tuple[tuple[str, ...], ...], str], ...] = (
+    ("table1", "Table I: horizontal position tracking (x north, y east)", (("x", "y"),), "m"),
+    ("table2", "Table II: height tracking", (("z",), ("alt",)), "m"),
+    ("table3", "Table III: attitude tracking", (("pitch", "roll", "yaw"),), "deg"),
+)
+
+AXIS_LABELS = {
+    "x": "x (north)", "y": "y (east)", "z": "z (height)", "alt": "altitude (CTUN)",
+    "vx": "vx (north)", "vy": "vy (east)", "vz": "vz (up)", "climb": "climb rate",
+    "roll": "roll", "pitch": "pitch", "yaw": "yaw",
+    "roll_rate": "roll rate", "pitch_rate": "pitch rate", "yaw_rate": "yaw rate",
+}
+
+#: report sections and the axes each needs (for the data-sufficiency notes)
+SECTION_NEEDS: tuple[tuple[str, tuple[str, ...], str], ...] = (
+    ("Table I (horizontal position)", ("x", "y"), "all"),
+    ("Table II (height)", ("z", "alt"), "any"),
+    ("Table III (attitude)", ("roll", "pitch", "yaw"), "all"),
+    ("Rate tracking", ("roll_rate", "pitch_rate", "yaw_rate"), "all"),
+    ("Velocity tracking", ("vx", "vy", "vz", "climb"), "any"),
+)
+
+POSITION_AXES = ("x", "y", "z", "alt")
+ATTITUDE_AXES = ("roll", "pitch", "yaw")
+
+#: per-flight figures are drawn for at most this many flights (the longest); tables for all
+MAX_FIGURE_FLIGHTS = 4
+#: buckets of the envelope decimation (about one per pixel column of a 1000 px figure)
+PLOT_BUCKETS = 800
+#: a plotted line breaks where no sample came for this many nominal sample intervals
+GAP_FACTOR = 5.0
+
+
+def _say(progress: Callable[[str], None] | None, stage: str) -> None:
+    if progress is not None:
+        progress(stage)
+
+
+# --------------------------------------------------------------------------- sufficiency
+
+
+def sufficiency_section(rows: list, flights: list) -> dict:
+    """Rows per axis plus, per report section, what is missing."""
+    table = [r.to_dict() if hasattr(r, "to_dict") else dict(r) for r in rows]
+    by_axis = {r["axis"]: r for r in table}
+    sections = []
+    for title, axes, rule in SECTION_NEEDS:
+        have = [a for a in axes if by_axis.get(a, {}).get("present")]
+        missing_axes = [a for a in axes if a in by_axis and not by_axis[a]["present"]]
+        ok = bool(have) if rule == "any" else not missing_axes
+        text = None
+        if not ok:
+            wants = "; ".join(f"{AXIS_LABELS.get(a, a)} needs {by_axis[a]['desired']} vs {by_axis[a]['actual']}"
+                              for a in missing_axes)
+            text = f"the log has no {', '.join(AXIS_LABELS.get(a, a) for a in missing_axes)} pair ({wants})."
+        sections.append({"title": title, "missing": text})
+    note = None
+    if not table:
+        note = "no desired/actual pairs could be looked up for this log."
+    elif not any(r["present"] for r in table):
+        note = "this log holds no desired/actual pair at all, so no tracking metrics can be computed."
+    return {"rows": table, "sections": sections, "note": note}
+
+
+# --------------------------------------------------------------------------- tables
+
+
+def _metric_index(flight: dict) -> dict[tuple[str, str], dict]:
+    return {(ph["name"], m["axis"]): m for ph in flight["phases"] for m in ph["metrics"]}
+
+
+def paper_tables(flight: dict, sufficiency_rows: list) -> list[dict]:
+    """Tables I-III for one flight of the metrics document: rows (phase, axis)."""
+    index = _metric_index(flight)
+    axes_in_doc = {axis for (_, axis) in index}
+    by_axis = {r["axis"]: r for r in sufficiency_rows}
+    out = []
+    for key, title, groups, unit in PAPER_TABLES:
+        axes = next((g for g in groups if any(a in axes_in_doc for a in g)), groups[0])
+        rows = []
+        for ph in flight["phases"]:
+            for axis in axes:
+                m = index.get((ph["name"], axis))
+                if m is None:
+                    continue
+                rows.append({"flight": flight["index"], "phase": ph["name"], "axis": axis,
+                             "axis_label": AXIS_LABELS.get(axis, axis), "unit": m.get("unit", unit),
+                             "mean_abs_error": m.get("mean_abs_error"), "std_error": m.get("std_error"),
+                             "percent_of_mean_actual": m.get("percent_of_mean_actual"),
+                             "n": m.get("n", 0), "coverage": m.get("coverage")})
+        note = None
+        if not rows:
+            wanted = [a for g in groups for a in g]
+            needs = "; ".join(f"{by_axis[a]['desired']} vs {by_axis[a]['actual']}" for a in wanted if a in by_axis)
+            note = (f"this log has no {' / '.join(AXIS_LABELS.get(a, a) for a in groups[0])} "
+                    f"desired/actual pair" + (f" (needs {needs})." if needs else "."))
+        elif all(not r["n"] for r in rows):
+            note = ("the pair is logged but has no valid samples in this flight "
+                    "(see the excluded windows in the extended metrics).")
+        elif any(a not in axes_in_doc for a in axes):
+            missing = [AXIS_LABELS.get(a, a) for a in axes if a not in axes_in_doc]
+            note = f"{', '.join(missing)} not logged."
+        if groups[0] != axes and rows:
+            note = (note + " " if note else "") + (f"No {' / '.join(groups[0])} pair; using "
+                                                   f"{', '.join(AXIS_LABELS.get(a, a) for a in axes)}.")
+        out.append({"key": key, "title": f"{title}, flight {flight['index']}", "unit": rows[0]["unit"] if rows else unit,
+                    "rows": rows, "note": note})
+    return out
+
+
+def extended_rows(flight: dict) -> list[dict]:
+    """Every metric of every phase of one flight (the extended table)."""
+    rows = []
+    for ph in flight["phases"]:
+        for m in ph["metrics"]:
+            excluded = m.get("excluded") or []
+            excluded_s = float(sum(max(0.0, iv[1] - iv[0]) for iv in excluded if iv and len(iv) == 2))
+            rows.append({"phase": ph["name"], "axis": AXIS_LABELS.get(m["axis"], m["axis"]), "unit": m.get("unit", ""),
+                         "n": m.get("n", 0), "coverage": m.get("coverage"),
+                         "mean_abs_error": m.get("mean_abs_error"), "std_error": m.get("std_error"),
+                         "percent_of_mean_actual": m.get("percent_of_mean_actual"), "bias": m.get("bias"),
+                         "rmse": m.get("rmse"), "max_abs_error": m.get("max_abs_error"),
+                         "p95_abs_error": m.get("p95_abs_error"), "excluded_s": excluded_s,
+                         "pair": f"{m.get('desired', '')} vs {m.get('actual', '')}"})
+    return rows
+
+
+# --------------------------------------------------------------------------- series for figures
+
+
+def _window(pair, lo: float, hi: float):
+    mask = pair.window(lo, hi)
+    return mask
+
+
+def _decimated(t: np.ndarray, y: np.ndarray, dt: float = float("nan")) -> tuple[np.ndarray, np.ndarray]:
+    """Break lines at gaps longer than :data:`GAP_FACTOR` sample intervals, then decimate."""
+    if np.isfinite(dt) and dt > 0:
+        t, y = break_gaps(t, y, GAP_FACTOR * dt)
+    return minmax_decimate(t, y, PLOT_BUCKETS)
+
+
+def _phase_list(flight: dict) -> list[dict]:
+    return [{"name": p["name"], "start_s": p["start_s"], "end_s": p["end_s"]} for p in flight["phases"]]
+
+
+def _panel(pair, axis: str, lo: float, hi: float, flight: dict) -> dict | None:
+    mask = _window(pair, lo, hi)
+    if not mask.any():
+        return None
+    t = pair.time_s[mask]
+    desired = pair.desired[mask]
+    actual = pair.actual[mask]
+    valid = pair.valid[mask]
+    error = np.where(valid, pair.error[mask], np.nan)
+    # |e| as % of the phase's mean |actual| (the metric's own denominator), NaN where undefined
+    percent = np.full(t.shape, np.nan)
+    index = _metric_index(flight)
+    from evaluation.metrics import DEFAULT_METRIC_PARAMETERS
+
+    floor = DEFAULT_METRIC_PARAMETERS.floor(pair.spec.unit)
+    any_percent = False
+    for ph in flight["phases"]:
+        m = index.get((ph["name"], axis))
+        in_phase = (t >= ph["start_s"]) & (t < ph["end_s"]) & valid
+        if not in_phase.any():
+            continue
+        mean_abs_actual = (m or {}).get("mean_abs_actual")
+        if mean_abs_actual is None:
+            mean_abs_actual = float(np.mean(np.abs(actual[in_phase])))
+        if mean_abs_actual > floor:
+            percent[in_phase] = np.abs(error[in_phase]) / mean_abs_actual * 100.0
+            any_percent = True
+    dt = pair.nominal_dt_s
+    td, dd = _decimated(t, desired, dt)
+    ta, aa = _decimated(t, actual, dt)
+    te, ee = _decimated(t, error, dt)
+    panel = {"axis": axis, "label": AXIS_LABELS.get(axis, axis), "unit": pair.spec.unit,
+             "t_desired": td, "desired": dd, "t": ta, "actual": aa, "t_error": te, "error_d": ee,
+             "percent": None}
+    if any_percent:
+        tp, pp = _decimated(t, percent, dt)
+        panel["t_percent"], panel["percent"] = tp, pp
+    panel["by_phase"] = {ph["name"]: error[(t >= ph["start_s"]) & (t < ph["end_s"]) & valid]
+                         for ph in flight["phases"]}
+    return panel
+
+
+def _error_panels(panels: list[dict]) -> list[dict]:
+    """Panels re-keyed for :func:`figures.errors` (error series on their own time base)."""
+    out = []
+    for p in panels:
+        q = {"label": p["label"], "unit": p["unit"], "t": p["t_error"], "error": p["error_d"], "percent": None}
+        if p["percent"] is not None:
+            # the error and percent series were decimated separately; plot percent on its own times
+            q = dict(q, t_percent=p["t_percent"], percent=p["percent"])
+        out.append(q)
+    return out
+
+
+def flight_figures(flight: dict, pairs: dict) -> tuple[list[dict], list[str]]:
+    """Figures after the paper's Fig. 5-7 for one flight, plus notes for what is missing."""
+    lo, hi = flight["start_s"], flight["end_s"]
+    phases = _phase_list(flight)
+    notes: list[str] = []
+    out: list[dict] = []
+    pos_axes = [a for a in ("x", "y") if a in pairs] + (["z"] if "z" in pairs else (["alt"] if "alt" in pairs else []))
+    pos = [p for p in (_panel(pairs[a], a, lo, hi, flight) for a in pos_axes) if p is not None]
+    att = [p for p in (_panel(pairs[a], a, lo, hi, flight) for a in ATTITUDE_AXES if a in pairs) if p is not None]
+    n = flight["index"]
+    if pos:
+        out.append(_figure(fig.tracking(pos, phases, f"Flight {n}: desired vs actual position"),
+                           "Desired (dashed) and actual position per axis, phases shaded (after the paper's Fig. 5)."))
+        out.append(_figure(fig.errors(_error_panels(pos), phases, f"Flight {n}: position tracking error"),
+                           "Tracking error and |error| as % of the phase's mean |actual| (after the paper's Fig. 6); "
+                           "excluded samples are gaps."))
+    else:
+        notes.append("position figures: the log has no position or altitude desired/actual pair in this flight.")
+    if att:
+        out.append(_figure(fig.tracking(att, phases, f"Flight {n}: desired vs actual attitude"),
+                           "Desired (dashed) and actual attitude, phases shaded."))
+        out.append(_figure(fig.side_by_side([{"label": p["label"], "unit": p["unit"], "t": p["t_error"],
+                                              "error": p["error_d"]} for p in att], phases,
+                                            f"Flight {n}: attitude tracking error"),
+                           "Attitude tracking error side by side (after the paper's Fig. 7)."))
+    else:
+        notes.append("attitude figures: the log has no attitude desired/actual pair in this flight.")
+    dist = [{"label": p["label"], "unit": p["unit"], "by_phase": p["by_phase"]} for p in pos + att]
+    if dist:
+        out.append(_figure(fig.distributions(dist, f"Flight {n}: error distributions"),
+                           "Distribution of the tracking error per phase (every valid sample)."))
+    return out, notes
+
+
+def _figure(image: fig.FigureImage, caption: str) -> dict:
+    return {"uri": image.uri, "alt": image.alt, "width_px": image.width_px, "height_px": image.height_px,
+            "caption": caption}
+
+
+# --------------------------------------------------------------------------- responses
+
+
+def response_section(flight: dict, pairs: dict, draw: bool) -> dict:
+    """Step-response and bandwidth rows of one flight (numbers from the metrics document)."""
+    from flightlog.report import responses
+
+    return responses.section(flight, pairs, draw, AXIS_LABELS)
+
+
+# --------------------------------------------------------------------------- timeline
+
+
+def timeline_section(log: FlightLog, doc_flights: list[dict], pairs: dict, figures: bool) -> dict:
+    spans = logsections.mode_spans(log)
+    events = [{"time_s": e.time_s, "name": e.name, "id": e.id} for e in log.events]
+    phases = [p for f in doc_flights for p in _phase_list(f)]
+    armed = [(f["start_s"], f["end_s"]) for f in doc_flights]
+    rows = sorted(
+        [{"time_s": s["start_s"], "kind": "mode", "name": s["name"], "detail": s["reason"]} for s in spans]
+        + [{"time_s": e["time_s"], "kind": "event", "name": e["name"], "detail": f"EV {e['id']}"} for e in events]
+        + [{"time_s": a.time_s, "kind": "arming", "name": "armed" if a.armed else "disarmed", "detail": a.source}
+           for a in log.arming],
+        key=lambda r: r["time_s"])
+    height = None
+    for axis in ("z", "alt"):
+        if axis in pairs and pairs[axis].time_s.size:
+            p = pairs[axis]
+            t, y = _decimated(p.time_s, p.actual, p.nominal_dt_s)
+            height = {"t": t, "y": y, "label": f"height ({p.spec.actual})", "ylabel": "height (m)"}
+            break
+    if height is None:
+        track = _height_track(log)
+        if track is not None:
+            t, y = _decimated(track.time_s, track.height_m)
+            height = {"t": t, "y": y, "label": f"height ({track.source})", "ylabel": "height (m)"}
+    lo, hi = log.time_range_s
+    note = None
+    if not spans and not events and not doc_flights:
+        note = "the log has no flight modes, events or arming records to place on a timeline."
+    image = None
+    if figures and math.isfinite(lo):
+        image = _figure(fig.timeline(t_range=(lo, hi), modes=spans, events=events, phases=phases, armed=armed,
+                                     height=height), "")
+    return {"figure": image, "note": note, "modes": spans, "events": events, "rows": rows,
+            "caption": "Flight modes (top band), armed intervals (red), events (dotted) and the phases "
+                       "takeoff / flight / land (shaded) over the height."}
+
+
+def _height_track(log: FlightLog):
+    from evaluation import phases
+
+    return phases.height_track(log)
+
+
+# --------------------------------------------------------------------------- replay
+
+
+def replay_section(inputs: ReportInputs, doc_flights: list[dict], figures: bool) -> dict:
+    from flightlog.report import replaysection
+
+    return replaysection.section(inputs, doc_flights, figures)
+
+
+# --------------------------------------------------------------------------- main
+
+
+def build_context(log: FlightLog, inputs: ReportInputs, *, figures: bool = True,
+                  max_figure_flights: int = MAX_FIGURE_FLIGHTS,
+                  progress: Callable[[str], None] | None = None) -> dict:
+    """The template context of the report on ``log`` (pure: no I/O).
+
+    Parameters
+    ----------
+    log : FlightLog
+    inputs : ReportInputs
+        From :func:`flightlog.report.analysis.analyse` (or built by hand in tests).
+    figures : bool
+        Draw the figures (False gives a tables-only page, e.g. for quick tests).
+    max_figure_flights : int
+        Per-flight figures for at most this many flights (the longest); every flight gets tables.
+    progress : callable, optional
+        Called with a stage name as the work proceeds.
+    """
+    from flightlog import __version__
+
+    doc = inputs.metrics
+    doc_flights = list(doc.get("flights", []))
+    suff = sufficiency_section(inputs.sufficiency, doc_flights)
+    _say(progress, "timeline")
+    timeline = timeline_section(log, doc_flights, inputs.pairs, figures)
+    ranked = sorted(doc_flights, key=lambda f: f["end_s"] - f["start_s"], reverse=True)
+    with_figures = {f["index"] for f in ranked[:max_figure_flights]} if figures else set()
+    flights = []
+    for f in doc_flights:
+        _say(progress, f"flight {f['index']}")
+        figs, fig_notes = ([], [])
+        if f["index"] in with_figures:
+            figs, fig_notes = flight_figures(f, inputs.pairs)
+        elif figures:
+            fig_notes = [f"figures are drawn for the {max_figure_flights} longest flights only; "
+                         "this flight has tables only."]
+        flights.append({
+            "index": f["index"], "start_s": f["start_s"], "end_s": f["end_s"],
+            "duration": logsections.format_duration(f["end_s"] - f["start_s"]),
+            "phases": [{"name": p["name"], "start_s": p["start_s"], "end_s": p["end_s"],
+                        "source": p.get("source", ""), "reason": p.get("reason", "")} for p in f["phases"]],
+            "paper_tables": paper_tables(f, suff["rows"]),
+            "extended": extended_rows(f),
+            "figures": figs, "figure_notes": fig_notes,
+            "response": response_section(f, inputs.pairs, f["index"] in with_figures),
+        })
+    _say(progress, "replay")
+    replay = replay_section(inputs, doc_flights, figures)
+    analysis_issues = list(doc.get("issues", [])) + [{"kind": "report", "message": n} for n in inputs.notes]
+    toc = [{"id": "summary", "title": "Summary"}, {"id": "sufficiency", "title": "Data"},
+           {"id": "timeline", "title": "Timeline"}]
+    toc += [{"id": f"flight-{f['index']}", "title": f"Flight {f['index']}"} for f in flights]
+    if replay["requested"]:
+        toc.append({"id": "replay", "title": "Replay"})
+    toc += [{"id": "gains", "title": "Gains"}, {"id": "issues", "title": "Issues"}, {"id": "texts", "title": "Messages"}]
+    flights_table = [{"index": f["index"], "start_s": f["start_s"], "end_s": f["end_s"], "duration": f["duration"],
+                      "phases": f["phases"]} for f in flights]
+    return {
+        "generator": f"flightlog {__version__}",
+        "summary": logsections.summary_section(log, doc_flights),
+        "flights_table": flights_table,
+        "flights_notes": [],
+        "sufficiency": suff,
+        "timeline": timeline,
+        "flights": flights,
+        "no_flights_note": "no flight (arm to disarm, or airborne interval) was found in this log, so there "
+                           "are no per-phase tables.",
+        "replay": replay,
+        "gains": logsections.gains_section(log),
+        "issues": logsections.issues_section(log, analysis_issues),
+        "texts": logsections.texts_section(log),
+        "toc": toc,
+    }

@@ -1,0 +1,106 @@
+"""Render a report context (:func:`flightlog.report.context.build_context`) to one HTML page.
+
+Templates are package data of the ``templates`` package, loaded through
+``importlib.resources`` so an installed wheel finds them wherever the current folder is.
+Autoescaping is on for everything and undefined names raise (``StrictUndefined``).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from importlib import resources
+
+import jinja2
+
+TEMPLATE_PACKAGE = "templates"
+PAGE = "report.html"
+
+
+class _PackageLoader(jinja2.BaseLoader):
+    """Load templates from the files of a Python package (importlib.resources)."""
+
+    def __init__(self, package: str):
+        self.package = package
+
+    def get_source(self, environment, template):
+        node = resources.files(self.package)
+        for part in template.split("/"):
+            if part in ("", ".", ".."):
+                raise jinja2.TemplateNotFound(template)
+            node = node / part
+        if not node.is_file():
+            raise jinja2.TemplateNotFound(template)
+        source = node.read_text(encoding="utf-8")
+        return source, None, lambda: True
+
+
+def _finite(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def fmt_num(value, digits: int = 4) -> str:
+    """Numbers for people: ``digits`` significant figures (fixed notation where sensible).
+
+    ``None``/NaN give an em dash. Integers are shown as integers.
+    """
+    if value is None or not _finite(value):
+        return "\u2014"
+    if isinstance(value, int):
+        return f"{value:,}"
+    v = float(value)
+    if v == 0:
+        return "0"
+    magnitude = math.floor(math.log10(abs(v)))
+    if magnitude >= 6 or magnitude < -4:
+        return f"{v:.{max(digits - 1, 0)}e}"
+    decimals = max(digits - 1 - magnitude, 0)
+    return f"{v:.{decimals}f}"
+
+
+def fmt_fixed(value, decimals: int) -> str:
+    if value is None or not _finite(value):
+        return "\u2014"
+    return f"{float(value):.{decimals}f}"
+
+
+def fmt_pct(value) -> str:
+    """A fraction 0..1 as a whole percentage."""
+    if value is None or not _finite(value):
+        return "\u2014"
+    return f"{float(value) * 100:.0f}%"
+
+
+def fmt_raw(value) -> str:
+    """The exact value for ``data-value`` attributes (``repr`` of the float, '' for missing)."""
+    if value is None or not _finite(value):
+        return ""
+    return repr(float(value))
+
+
+def _num_filter(value, digits: int | None = None) -> str:
+    """``{{ x | num }}`` 4 significant digits; ``{{ x | num(1) }}`` one decimal (fixed)."""
+    if digits is None:
+        return fmt_num(value)
+    return fmt_fixed(value, digits) if digits <= 3 else fmt_num(value, digits)
+
+
+@lru_cache(maxsize=1)
+def environment() -> jinja2.Environment:
+    """The report's jinja2 environment (autoescape on, StrictUndefined, package loader)."""
+    env = jinja2.Environment(
+        loader=_PackageLoader(TEMPLATE_PACKAGE),
+        autoescape=True,
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+    env.filters["num"] = _num_filter
+    env.filters["pct"] = fmt_pct
+    env.filters["raw"] = fmt_raw
+    return env
+
+
+def render(context: dict) -> str:
+    """The report page for ``context`` as one self-contained HTML string."""
+    return environment().get_template(PAGE).render(**context)

@@ -1,0 +1,138 @@
+"""The controller interface: a typed Protocol plus the packed layouts its kernel uses.
+
+Every controller takes a *measurement* (the plant state plus the measured NED acceleration)
+and a *reference* (position/velocity/acceleration targets, yaw, or attitude + throttle,
+and a mode saying which loops are closed), and returns thrust and body torques for the
+mixer plus what the log needs (desired angles and rates, velocity/acceleration targets).
+
+Layouts (all float64 arrays):
+
+* measurement ``M_*``: the plant state ``replay.plant.S_*`` followed by the acceleration
+  NED ``M_ACC..M_ACC+2`` (m/s^2, kinematic, no gravity).
+* reference ``R_*``: position NED (m), velocity NED (m/s), acceleration NED (m/s^2),
+  yaw, roll, pitch (rad), throttle (0..1 of maximum thrust), mode (``MODE_*``).
+* output ``O_*``: thrust (N), torques (N m), desired Euler angles (rad), desired body rates
+  (rad/s), target velocity NED (m/s), target acceleration NED (m/s^2), throttle (0..1),
+  the adaptive disturbance estimate (rad/s^2), normalised roll/pitch/yaw outputs (-1..1).
+
+A Python controller class implements :class:`Controller` (``reset`` / ``step``) and exposes
+``kernel_id`` and ``packed_gains()`` so ``replay.simulate`` can run the same kernel inside
+one compiled loop. Both paths give the same numbers (tests check it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+from replay.plant import S_SIZE
+from replay.vehicle import VehicleParams
+
+# measurement
+M_ACC = S_SIZE
+M_SIZE = S_SIZE + 3
+
+# reference
+R_PN, R_PE, R_PD, R_VN, R_VE, R_VD, R_AN, R_AE, R_AD = range(9)
+R_YAW, R_ROLL, R_PITCH, R_THROTTLE, R_MODE = range(9, 14)
+R_SIZE = 14
+
+#: every loop closed: position/altitude targets drive the attitude loop
+MODE_POSITION = 0
+#: attitude setpoints (R_ROLL, R_PITCH, R_YAW) and throttle (R_THROTTLE) drive the attitude loop
+MODE_ATTITUDE = 1
+#: attitude setpoints for roll/pitch, yaw, and the altitude loop on R_PD
+MODE_ALTITUDE = 2
+#: disarmed: no thrust, controller state reset
+MODE_IDLE = 3
+
+# output
+O_THRUST, O_TAU_X, O_TAU_Y, O_TAU_Z = range(4)
+O_ROLL_D, O_PITCH_D, O_YAW_D = range(4, 7)
+O_RATE_P_D, O_RATE_Q_D, O_RATE_R_D = range(7, 10)
+O_VN_T, O_VE_T, O_VD_T = range(10, 13)
+O_AN_T, O_AE_T, O_AD_T = range(13, 16)
+O_THROTTLE = 16
+O_DHAT = 17  # 3 values
+O_OUT_ROLL, O_OUT_PITCH, O_OUT_YAW = range(20, 23)
+O_SIZE = 24
+
+#: length of every controller's memory array
+MEM_SIZE = 40
+
+#: kernel ids used by the compiled loop
+KERNEL_HYBRID_ABS = 0
+KERNEL_CASCADE_PID = 1
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """What one controller step returns (Python path).
+
+    Attributes
+    ----------
+    thrust_n : float
+        Total thrust demanded, N.
+    torque_nm : numpy.ndarray
+        Body torques (roll, pitch, yaw) demanded, N m.
+    values : numpy.ndarray
+        The full output array (layout ``O_*``), for logging.
+    """
+
+    thrust_n: float
+    torque_nm: np.ndarray
+    values: np.ndarray
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A flight controller the replay can drive.
+
+    ``name`` is the run label (``"hybrid"``, ``"cascade_pid"``); ``kernel_id`` selects the
+    compiled kernel and ``packed_gains()`` its float64 gains; ``reset()`` clears the
+    controller's memory; ``step(dt_s, measurement, reference)`` advances it by ``dt_s``
+    seconds and returns a :class:`ControlOutput`.
+    """
+
+    name: ClassVar[str]
+    kernel_id: ClassVar[int]
+
+    def reset(self) -> None: ...
+
+    def step(self, dt_s: float, measurement: np.ndarray, reference: np.ndarray) -> ControlOutput: ...
+
+    def packed_gains(self) -> np.ndarray: ...
+
+    def describe(self) -> dict: ...
+
+
+def torque_per_unit_output(vehicle: VehicleParams) -> np.ndarray:
+    """Body torque (N m) for a normalised roll/pitch/yaw output of 1, ArduPilot-style.
+
+    ArduPilot scales each motor's roll, pitch and yaw factors so the largest is 0.5, and a
+    motor's thrust moves by ``factor * output`` of its maximum thrust; summing the moments
+    gives these torques.
+    """
+    x_m, y_m, spin = vehicle.motor_geometry()
+    motor_max_n = vehicle.thrust_coeff_n_s2 * vehicle.rotor_speed_max_rad_s**2
+    roll = 0.5 * motor_max_n * float(np.sum(y_m**2) / np.max(np.abs(y_m)))
+    pitch = 0.5 * motor_max_n * float(np.sum(x_m**2) / np.max(np.abs(x_m)))
+    yaw = 0.5 * motor_max_n * len(spin) * vehicle.torque_coeff_nm_s2 / vehicle.thrust_coeff_n_s2
+    return np.array([roll, pitch, yaw])
+
+
+def blank_reference(mode: int = MODE_POSITION) -> np.ndarray:
+    """A reference array of zeros with the given mode."""
+    ref = np.zeros(R_SIZE)
+    ref[R_MODE] = mode
+    return ref
+
+
+def measurement_from_state(state: np.ndarray, accel_ned_mps2=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """Pack a plant state and measured acceleration into a measurement array."""
+    meas = np.zeros(M_SIZE)
+    meas[:S_SIZE] = state
+    meas[M_ACC:M_ACC + 3] = accel_ned_mps2
+    return meas

@@ -1,0 +1,356 @@
+"""The closed loop: reference -> controller -> mixer -> plant, one compiled time loop.
+
+:func:`simulate` runs the whole loop inside one numba function (:func:`run_loop`) calling
+the controller's kernel, the mixer and the RK4 plant on packed float64 arrays;
+:func:`simulate_python` runs the same kernels step by step from Python through the
+:class:`~replay.controllers.base.Controller` objects (slow; for tests and for controllers
+without a kernel). Both give the same numbers.
+
+The result is a :class:`SimulationResult`: samples every ``record_every`` steps of the
+time, state, controller output, rotor commands, ground contact and arming, plus liftoff and
+touchdown times. ``replay.frames`` turns it into ArduPilot-shaped log frames.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numba import njit
+
+from replay.controllers.base import (
+    KERNEL_CASCADE_PID, KERNEL_HYBRID_ABS, M_ACC, M_SIZE, MEM_SIZE, MODE_IDLE, O_SIZE, O_TAU_X,
+    O_TAU_Y, O_TAU_Z, O_THRUST, R_MODE, R_SIZE, Controller,
+)
+from replay.controllers.cascade_pid import cascade_step
+from replay.controllers.hybrid_abs import hybrid_step
+from replay.disturbances import DisturbanceContext, DisturbanceSet, DisturbanceSeries
+from replay.mixer import mix
+from replay.plant import (
+    E_SIZE, S_SIZE, S_VN, PlantOptions, ground_contact, pack_plant, rk4_step,
+)
+from replay.vehicle import MAX_MOTORS, VehicleParams
+
+DEFAULT_DT_S = 1.0 / 400.0
+
+# record layout
+REC_T = 0
+REC_X = 1
+REC_OUT = REC_X + S_SIZE
+REC_W = REC_OUT + O_SIZE
+REC_CONTACT = REC_W + MAX_MOTORS
+REC_ACC = REC_CONTACT + 1
+REC_FLAG = REC_ACC + 3
+REC_ARMED = REC_FLAG + 1
+REC_SIZE = REC_ARMED + 1
+
+
+@dataclass(frozen=True)
+class Reference:
+    """What the vehicle is asked to do, on the simulation grid.
+
+    Attributes
+    ----------
+    time_s : (n,) array
+        Sample times, seconds since boot, evenly spaced by the step.
+    values : (n, R_SIZE) array
+        Reference per step in the ``replay.controllers.base.R_*`` layout.
+    armed : (n,) bool array
+        Motors armed at each step.
+    path_tangent_ned : (n, 3) array or None
+        Unit vector along the pipe (chimney flow direction), when there is a pipe.
+    """
+
+    time_s: np.ndarray
+    values: np.ndarray
+    armed: np.ndarray
+    path_tangent_ned: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        n = len(self.time_s)
+        if self.values.shape != (n, R_SIZE):
+            raise ValueError(f"reference values must be ({n}, {R_SIZE}), got {self.values.shape}")
+        if self.armed.shape != (n,):
+            raise ValueError(f"armed must be ({n},), got {self.armed.shape}")
+
+    @property
+    def dt_s(self) -> float:
+        return float(self.time_s[1] - self.time_s[0]) if len(self.time_s) > 1 else DEFAULT_DT_S
+
+
+class ReferenceSource(Protocol):
+    """Anything that can produce a :class:`Reference` on a grid of step ``dt_s``."""
+
+    def reference(self, dt_s: float) -> Reference: ...
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Samples of one closed-loop run (every ``record_every`` steps).
+
+    Attributes
+    ----------
+    records : (m, REC_SIZE) array
+        Time, state (``S_*``), controller output (``O_*``), rotor commands (rad/s), ground
+        contact (0/1), measured acceleration NED (m/s^2), mixer limit flag, armed (0/1).
+    dt_s : float
+        Integration step, s.
+    record_every : int
+        Steps per record.
+    liftoff_s, touchdown_s : float or None
+        First time the vehicle left the ground after arming / first touchdown after that.
+    controller : str
+        The controller's name.
+    vehicle : VehicleParams
+    """
+
+    records: np.ndarray
+    dt_s: float
+    record_every: int
+    liftoff_s: float | None
+    touchdown_s: float | None
+    controller: str
+    vehicle: VehicleParams
+    info: dict = field(default_factory=dict)
+
+    @property
+    def time_s(self) -> np.ndarray:
+        return self.records[:, REC_T]
+
+    @property
+    def state(self) -> np.ndarray:
+        return self.records[:, REC_X:REC_X + S_SIZE]
+
+    @property
+    def output(self) -> np.ndarray:
+        return self.records[:, REC_OUT:REC_OUT + O_SIZE]
+
+    @property
+    def rotor_cmd_rad_s(self) -> np.ndarray:
+        return self.records[:, REC_W:REC_W + self.vehicle.n_motors]
+
+    @property
+    def contact(self) -> np.ndarray:
+        return self.records[:, REC_CONTACT] > 0.5
+
+    @property
+    def armed(self) -> np.ndarray:
+        return self.records[:, REC_ARMED] > 0.5
+
+    @property
+    def accel_ned_mps2(self) -> np.ndarray:
+        return self.records[:, REC_ACC:REC_ACC + 3]
+
+
+@njit(cache=True)
+def _controller_step(kind, gains, mem, meas, ref, dt, out):
+    if kind == KERNEL_HYBRID_ABS:
+        hybrid_step(gains, mem, meas, ref, dt, out)
+    elif kind == KERNEL_CASCADE_PID:
+        cascade_step(gains, mem, meas, ref, dt, out)
+
+
+@njit(cache=True)
+def run_loop(kind, gains, mem, plant, x0, time_s, refs, exts, armed, dt, record_every, rec, events):
+    """The whole closed loop over ``len(time_s)`` steps (see module docstring).
+
+    ``events`` (length 2) receives the step index of liftoff and of touchdown (-1 if none).
+    """
+    n = time_s.shape[0]
+    x = x0.copy()
+    meas = np.zeros(M_SIZE)
+    ref = np.zeros(R_SIZE)
+    out = np.zeros(O_SIZE)
+    wcmd = np.zeros(MAX_MOTORS)
+    mix_work = np.zeros(2 * MAX_MOTORS)
+    scratch = np.zeros((6, S_SIZE))
+    acc = np.zeros(3)
+    v_prev = np.zeros(3)
+    contact = ground_contact(x, exts[0], plant, scratch[5])
+    airborne = False
+    events[0] = -1
+    events[1] = -1
+    j = 0
+    for k in range(n):
+        for i in range(S_SIZE):
+            meas[i] = x[i]
+        for i in range(3):
+            meas[M_ACC + i] = acc[i]
+        for i in range(R_SIZE):
+            ref[i] = refs[k, i]
+        is_armed = armed[k]
+        if not is_armed:
+            ref[R_MODE] = MODE_IDLE
+        _controller_step(kind, gains, mem, meas, ref, dt, out)
+        flag = 0
+        if is_armed:
+            flag = mix(out[O_THRUST], out[O_TAU_X], out[O_TAU_Y], out[O_TAU_Z], plant, wcmd, mix_work)
+        else:
+            for i in range(MAX_MOTORS):
+                wcmd[i] = 0.0
+        if k % record_every == 0:
+            rec[j, REC_T] = time_s[k]
+            for i in range(S_SIZE):
+                rec[j, REC_X + i] = x[i]
+            for i in range(O_SIZE):
+                rec[j, REC_OUT + i] = out[i]
+            for i in range(MAX_MOTORS):
+                rec[j, REC_W + i] = wcmd[i]
+            rec[j, REC_CONTACT] = contact
+            for i in range(3):
+                rec[j, REC_ACC + i] = acc[i]
+            rec[j, REC_FLAG] = flag
+            rec[j, REC_ARMED] = 1.0 if is_armed else 0.0
+            j += 1
+        for i in range(3):
+            v_prev[i] = x[S_VN + i]
+        rk4_step(x, wcmd, exts[k], plant, dt, scratch)
+        contact = ground_contact(x, exts[k], plant, scratch[5])
+        for i in range(3):
+            acc[i] = (x[S_VN + i] - v_prev[i]) / dt
+        if is_armed and contact == 0.0 and not airborne:
+            airborne = True
+            if events[0] < 0:
+                events[0] = k + 1
+        elif airborne and contact == 1.0:
+            airborne = False
+            if events[1] < 0:
+                events[1] = k + 1
+    return x
+
+
+def _prepare(vehicle, reference, disturbances, rng, plant_options):
+    disturbances = disturbances or DisturbanceSet(())
+    flags = disturbances.plant_flags
+    options = plant_options or PlantOptions()
+    if "ground_effect" in flags and not options.ground_effect:
+        options = PlantOptions(ground=options.ground, ground_down_m=options.ground_down_m, ground_effect=True)
+    heights = -reference.values[:, 2]
+    context = DisturbanceContext(path_tangent_ned=reference.path_tangent_ned, height_m=heights)
+    if disturbances.members:
+        if rng is None:
+            raise ValueError("disturbances need a seeded numpy.random.Generator (rng=...)")
+        series = disturbances.sample(reference.time_s, rng, context)
+    else:
+        series = DisturbanceSeries.zeros(len(reference.time_s))
+    return pack_plant(vehicle, options), np.ascontiguousarray(series.packed()), options
+
+
+def simulate(controller: Controller, vehicle: VehicleParams, reference: Reference, *,
+             x0: np.ndarray, disturbances: DisturbanceSet | None = None,
+             rng: np.random.Generator | None = None, plant_options: PlantOptions | None = None,
+             record_every: int = 1) -> SimulationResult:
+    """Run the closed loop in the compiled kernel.
+
+    Parameters
+    ----------
+    controller : Controller
+        Provides ``kernel_id`` and ``packed_gains()``; its Python state is not touched.
+    vehicle : VehicleParams
+        The simulated vehicle (the controller may carry a different model of it).
+    reference : Reference
+        Targets and arming on the simulation grid; its spacing is the step ``dt``.
+    x0 : array
+        Initial plant state (``replay.plant.S_*``).
+    disturbances : DisturbanceSet, optional
+        Sampled once on the grid with ``rng`` before the loop.
+    rng : numpy.random.Generator, optional
+        Required when there are disturbances.
+    plant_options : PlantOptions, optional
+        Ground and ground effect (ground effect is switched on by a GroundEffect disturbance).
+    record_every : int
+        Keep one sample every this many steps.
+    """
+    plant, ext, options = _prepare(vehicle, reference, disturbances, rng, plant_options)
+    n = len(reference.time_s)
+    m = (n + record_every - 1) // record_every
+    rec = np.zeros((m, REC_SIZE))
+    events = np.zeros(2, dtype=np.int64)
+    mem = np.zeros(MEM_SIZE)
+    run_loop(int(controller.kernel_id), np.ascontiguousarray(controller.packed_gains()), mem, plant,
+             np.asarray(x0, dtype=np.float64), np.ascontiguousarray(reference.time_s, dtype=np.float64),
+             np.ascontiguousarray(reference.values), ext, np.ascontiguousarray(reference.armed, dtype=np.bool_),
+             reference.dt_s, int(record_every), rec, events)
+    return _result(rec, events, reference, controller, vehicle, record_every, options, disturbances)
+
+
+def _result(rec, events, reference, controller, vehicle, record_every, options, disturbances):
+    dt = reference.dt_s
+    t0 = float(reference.time_s[0])
+    liftoff = float(t0 + events[0] * dt) if events[0] >= 0 else None
+    touchdown = float(t0 + events[1] * dt) if events[1] >= 0 else None
+    info = {"plant_options": {"ground": options.ground, "ground_down_m": options.ground_down_m,
+                              "ground_effect": options.ground_effect},
+            "disturbances": (disturbances or DisturbanceSet(())).describe()}
+    return SimulationResult(rec, dt, int(record_every), liftoff, touchdown, controller.name, vehicle, info)
+
+
+def simulate_python(controller: Controller, vehicle: VehicleParams, reference: Reference, *,
+                    x0: np.ndarray, disturbances: DisturbanceSet | None = None,
+                    rng: np.random.Generator | None = None, plant_options: PlantOptions | None = None,
+                    record_every: int = 1) -> SimulationResult:
+    """The same loop as :func:`simulate`, stepped from Python through ``controller.step``."""
+    plant, ext, options = _prepare(vehicle, reference, disturbances, rng, plant_options)
+    n = len(reference.time_s)
+    dt = reference.dt_s
+    m = (n + record_every - 1) // record_every
+    rec = np.zeros((m, REC_SIZE))
+    controller.reset()
+    x = np.array(x0, dtype=np.float64, copy=True)
+    scratch = np.zeros((6, S_SIZE))
+    wcmd = np.zeros(MAX_MOTORS)
+    mix_work = np.zeros(2 * MAX_MOTORS)
+    acc = np.zeros(3)
+    contact = ground_contact(x, ext[0], plant, scratch[5])
+    airborne = False
+    events = np.array([-1, -1], dtype=np.int64)
+    meas = np.zeros(M_SIZE)
+    j = 0
+    for k in range(n):
+        meas[:S_SIZE] = x
+        meas[M_ACC:M_ACC + 3] = acc
+        ref = reference.values[k].copy()
+        is_armed = bool(reference.armed[k])
+        if not is_armed:
+            ref[R_MODE] = MODE_IDLE
+        result = controller.step(dt, meas, ref)
+        out = result.values
+        flag = 0
+        if is_armed:
+            flag = mix(out[O_THRUST], out[O_TAU_X], out[O_TAU_Y], out[O_TAU_Z], plant, wcmd, mix_work)
+        else:
+            wcmd[:] = 0.0
+        if k % record_every == 0:
+            row = rec[j]
+            row[REC_T] = reference.time_s[k]
+            row[REC_X:REC_X + S_SIZE] = x
+            row[REC_OUT:REC_OUT + O_SIZE] = out
+            row[REC_W:REC_W + MAX_MOTORS] = wcmd
+            row[REC_CONTACT] = contact
+            row[REC_ACC:REC_ACC + 3] = acc
+            row[REC_FLAG] = flag
+            row[REC_ARMED] = 1.0 if is_armed else 0.0
+            j += 1
+        v_prev = x[S_VN:S_VN + 3].copy()
+        rk4_step(x, wcmd, ext[k], plant, dt, scratch)
+        contact = ground_contact(x, ext[k], plant, scratch[5])
+        acc = (x[S_VN:S_VN + 3] - v_prev) / dt
+        if is_armed and contact == 0.0 and not airborne:
+            airborne = True
+            if events[0] < 0:
+                events[0] = k + 1
+        elif airborne and contact == 1.0:
+            airborne = False
+            if events[1] < 0:
+                events[1] = k + 1
+    return _result(rec, events, reference, controller, vehicle, record_every, options, disturbances)
+
+
+def constant_reference(duration_s: float, values: np.ndarray, *, dt_s: float = DEFAULT_DT_S,
+                       start_s: float = 0.0, armed: bool = True) -> Reference:
+    """A reference holding ``values`` (``R_*`` layout) for ``duration_s`` seconds."""
+    n = int(round(duration_s / dt_s))
+    time_s = start_s + np.arange(n) * dt_s
+    return Reference(time_s, np.tile(np.asarray(values, dtype=np.float64), (n, 1)), np.full(n, armed))

@@ -1,0 +1,250 @@
+"""``flightlog batch``: discovery by content, resumable runs, failures recorded, Dask = local pool."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from conftest import REPO
+from flightlog.batch import ResultStore, discover_logs, run_batch
+from flightlog.cli import main
+from flightlog.formats.dataflash_writer import write_dataflash
+
+
+def write_synthetic_flight(path, *, error_deg: float = 0.5, seed: int = 0, gain: float = 0.135,
+                           firmware: str = "ArduCopter V4.5.7 (2a3dc4b7)", duration_s: float = 40.0,
+                           rate_hz: float = 25.0) -> Path:
+    """A small DataFlash log of one armed flight whose attitude tracking error is known.
+
+    Actual roll/pitch/yaw = desired + N(0, error_deg) + error_deg / 2 (seeded), so the mean
+    tracking error of every attitude axis grows with ``error_deg``; ``gain`` is logged as
+    ATC_RAT_RLL_P / ATC_RAT_PIT_P (the "gain set")."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, duration_s + 20.0, 1.0 / rate_hz)
+    us = (t * 1e6).astype(np.uint64)
+    arm, lift, land, disarm = 5.0, 7.0, duration_s + 10.0, duration_s + 12.0
+    alt = np.interp(t, [0, lift, lift + 8, land - 8, land, t[-1]], [0, 0, 5, 5, 0, 0])
+    des = {a: 5 * np.sin(2 * np.pi * t / p + rng.uniform(0, 6)) for a, p in (("roll", 7.0), ("pitch", 9.0),
+                                                                             ("yaw", 13.0))}
+    act = {a: des[a] + rng.normal(0, error_deg, t.size) + error_deg * 0.5 for a in des}
+    n = t.size
+    zero = np.zeros(n, dtype=np.float32)
+
+    def f32(x):
+        return np.asarray(x, dtype=np.float32)
+
+    def stamps(times):
+        return np.array([int(v * 1e6) for v in times], dtype=np.uint64)
+
+    names = ["ATC_RAT_RLL_P", "ATC_RAT_PIT_P", "ATC_ANG_RLL_P", "PSC_POSXY_P", "FRAME_CLASS"]
+    values = f32([gain, gain, 4.5, 1.0, 1.0])
+    frames = {
+        "ATT": pd.DataFrame({"TimeUS": us, "DesRoll": f32(des["roll"]), "Roll": f32(act["roll"]),
+                             "DesPitch": f32(des["pitch"]), "Pitch": f32(act["pitch"]),
+                             "DesYaw": f32(des["yaw"] + 90), "Yaw": f32(act["yaw"] + 90),
+                             "AEKF": np.zeros(n, np.uint8)}),
+        "CTUN": pd.DataFrame({"TimeUS": us, "ThI": zero, "ABst": zero, "ThO": zero + 0.4, "ThH": zero + 0.4,
+                              "DAlt": f32(alt), "Alt": f32(alt + rng.normal(0, 0.05, n) * (alt > 0)),
+                              "BAlt": f32(alt), "DSAlt": zero, "SAlt": zero, "TAlt": zero,
+                              "DCRt": np.zeros(n, np.int16), "CRt": np.zeros(n, np.int16)}),
+        "ARM": pd.DataFrame({"TimeUS": stamps([arm, disarm]), "ArmState": np.array([1, 0], np.uint8),
+                             "ArmChecks": np.zeros(2, np.uint32), "Forced": np.zeros(2, np.uint8),
+                             "Method": np.array([1, 13], np.uint8)}),
+        "EV": pd.DataFrame({"TimeUS": stamps([arm, lift, land, disarm]), "Id": np.array([10, 28, 18, 11], np.uint8)}),
+        "MODE": pd.DataFrame({"TimeUS": stamps([0.5]), "Mode": np.array([5], np.int8),
+                              "ModeNum": np.array([5], np.uint8), "Rsn": np.array([26], np.uint8)}),
+        "MSG": pd.DataFrame({"TimeUS": stamps([0.1]), "Message": [firmware]}),
+        "PARM": pd.DataFrame({"TimeUS": stamps([0.01] * len(names)), "Name": names, "Value": values,
+                              "Default": values}),
+    }
+    write_dataflash(path, frames)
+    return Path(path)
+
+
+def make_log_dir(root: Path, count: int, **kw) -> Path:
+    root.mkdir(parents=True, exist_ok=True)
+    for i in range(count):
+        write_synthetic_flight(root / f"flight_{i:02d}.bin", seed=i, **kw)
+    return root
+
+
+def cli_env() -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def stored_rows(db: Path) -> pd.DataFrame:
+    """Stored metrics without row ids or timings, sorted: what two runs must agree on."""
+    with ResultStore(db) as store:
+        rows = store.metric_rows()
+    keep = ["sha256", "path", "firmware", "param_hash", "gains_hash", "label", "run", "flight_index", "phase",
+            "axis", "quantity", "n", "mean_abs_error", "std_error", "rmse", "bias", "max_abs_error"]
+    return rows[keep].sort_values(keep[:11]).reset_index(drop=True)
+
+
+# --------------------------------------------------------------------------- discovery
+def test_discovery_goes_by_content_not_names(tmp_path):
+    logs = tmp_path / "logs"
+    (logs / "nested" / "deep").mkdir(parents=True)
+    write_synthetic_flight(logs / "nested" / "deep" / "flight.txt")  # a log, whatever its name
+    (logs / "notes.bin").write_bytes(b"not a log at all\n" * 50)
+    (logs / "empty.BIN").write_bytes(b"")
+    (tmp_path / "nothing_here").mkdir()
+    junk = tmp_path / "random.bin"
+    junk.write_bytes(np.random.default_rng(1).bytes(4096))
+    found = discover_logs([logs, tmp_path / "nothing_here", junk, tmp_path / "missing.bin", logs])
+    assert [Path(f.path).name for f in found.logs] == ["flight.txt"]
+    assert found.logs[0].format == "dataflash"
+    assert found.ignored == 2  # notes.bin and empty.BIN inside the walked directory
+    reasons = {Path(r.path).name: r.reason for r in found.rejected}
+    assert reasons["nothing_here"] == "directory contains no log files"
+    assert "not an ArduPilot log" in reasons["random.bin"]
+    assert reasons["missing.bin"] == "no such file or directory"
+
+
+# --------------------------------------------------------------------------- CLI batch
+def test_batch_records_failures_and_skips_what_is_stored(tmp_path, capsys):
+    logs = make_log_dir(tmp_path / "logs", 3)
+    junk = tmp_path / "junk.bin"
+    junk.write_bytes(np.random.default_rng(2).bytes(2048))
+    empty = tmp_path / "empty.bin"
+    empty.write_bytes(b"")
+    db = tmp_path / "r.sqlite"
+    code = main(["batch", str(logs), str(junk), str(empty), "--db", str(db), "--jobs", "0", "--label", "A",
+                 "--no-progress"])
+    out = capsys.readouterr().out
+    assert code == 3
+    assert "3 evaluated, 0 skipped, 2 failed" in out
+    assert f"{junk}: is not an ArduPilot log" in out and f"{empty}: is empty (0 bytes)" in out
+    with ResultStore(db) as store:
+        counts = store.counts()
+        assert counts["logs"] == 3 and counts["runs"] == 3 and counts["failures"] == 2
+        logs_table = store.logs()
+        assert set(logs_table["label"]) == {"A"}
+        assert set(logs_table["firmware"]) == {"ArduCopter V4.5.7 (2a3dc4b7)"}
+        assert logs_table["sha256"].str.len().eq(64).all()
+        assert store.params()[int(logs_table["id"].iloc[0])]["ATC_RAT_RLL_P"] == pytest.approx(0.135)
+        rows = store.metric_rows()
+        assert {"takeoff", "flight", "land"} <= set(rows["phase"])
+        assert {"roll", "pitch", "yaw"} <= set(rows["axis"])
+        assert store.integrity_problems() == []
+    # the rerun skips the three stored logs and retries only the failures
+    code = main(["batch", str(logs), "--db", str(db), "--jobs", "0", "--no-progress"])
+    out = capsys.readouterr().out
+    assert code == 0 and "0 evaluated, 3 skipped, 0 failed" in out
+    with ResultStore(db) as store:
+        assert store.counts() == counts
+
+
+def test_resume_after_the_batch_is_killed(tmp_path):
+    logs = make_log_dir(tmp_path / "logs", 10, duration_s=60.0)
+    db = tmp_path / "r.sqlite"
+    cmd = [sys.executable, "-m", "flightlog", "batch", str(logs), "--db", str(db), "--jobs", "1", "--no-progress"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=cli_env(), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    committed = 0
+    deadline = time.monotonic() + 60
+    try:
+        while committed == 0 and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.02)
+            try:
+                con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
+                committed = con.execute("SELECT COUNT(*) FROM logs").fetchone()[0]
+                con.close()
+            except sqlite3.OperationalError:  # not created yet
+                committed = 0
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the CLI and its pool worker, mid-run
+        proc.wait(10)
+    assert committed >= 1, proc.stderr.read().decode()
+    with ResultStore(db) as store:
+        assert store.integrity_problems() == []
+        interrupted = store.counts()
+    assert 1 <= interrupted["logs"] < 10, "the batch finished before it could be interrupted"
+    rerun = subprocess.run(cmd, cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=120)
+    assert rerun.returncode == 0, rerun.stderr
+    assert f"{10 - interrupted['logs']} evaluated, {interrupted['logs']} skipped, 0 failed" in rerun.stdout
+    with ResultStore(db) as store:
+        assert store.integrity_problems() == []
+        counts = store.counts()
+        assert counts["logs"] == 10 and counts["runs"] == 10
+        assert store.logs()["path"].nunique() == 10
+
+
+def test_two_batches_on_the_same_database_at_once(tmp_path):
+    logs = make_log_dir(tmp_path / "logs", 4, duration_s=20.0)
+    db = tmp_path / "r.sqlite"
+    cmd = [sys.executable, "-m", "flightlog", "batch", str(logs), "--db", str(db), "--jobs", "0", "--no-progress"]
+    procs = [subprocess.Popen(cmd, cwd=tmp_path, env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+             for _ in range(2)]
+    outcomes = [p.communicate(timeout=120) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outcomes
+    with ResultStore(db) as store:
+        assert store.integrity_problems() == []
+        assert store.counts()["logs"] == 4 and store.counts()["runs"] == 4
+    rows = stored_rows(db)
+    assert not rows.duplicated(["sha256", "run", "flight_index", "phase", "axis", "quantity"]).any()
+    assert rows.groupby("sha256").size().nunique() == 1  # every log has all its rows
+
+
+def test_dask_cluster_stores_the_same_results_as_the_local_pool(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    logs = make_log_dir(tmp_path / "logs", 4)
+    (tmp_path / "logs" / "junk.bin").write_bytes(b"\xa3\x95" + bytes(500))  # sniffs as DataFlash, is not
+    pool_db, dask_db = tmp_path / "pool.sqlite", tmp_path / "dask.sqlite"
+    with ResultStore(pool_db) as store:
+        pool = run_batch(discover_logs([logs]), store, jobs=2, label="L")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                   protocol="tcp://", dashboard_address=None) as cluster:
+        with ResultStore(dask_db) as store:
+            dask = run_batch(discover_logs([logs]), store, scheduler=cluster.scheduler_address, label="L")
+    assert dask.workers.startswith("dask ")
+    assert pool.evaluated == dask.evaluated == 5
+    assert [p for p, _ in pool.failures] == [p for p, _ in dask.failures] == [str(logs / "junk.bin")]
+    pd.testing.assert_frame_equal(stored_rows(pool_db), stored_rows(dask_db))
+    with ResultStore(pool_db) as a, ResultStore(dask_db) as b:
+        assert a.failures()[["path", "error"]].equals(b.failures()[["path", "error"]])
+
+
+@pytest.mark.real_logs
+def test_real_logs_with_junk_give_a_complete_database(tmp_path, real_logs_dir, capsys):
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "random.bin").write_bytes(np.random.default_rng(3).bytes(10_000))
+    (junk / "empty.tlog").write_bytes(b"")
+    (tmp_path / "no_logs_here").mkdir()
+    (tmp_path / "no_logs_here" / "readme.txt").write_text("nothing to see")
+    db = tmp_path / "r.sqlite"
+    code = main(["batch", str(real_logs_dir), str(junk / "random.bin"), str(junk / "empty.tlog"),
+                 str(tmp_path / "no_logs_here"), "--db", str(db), "--jobs", "2", "--no-progress"])
+    out = capsys.readouterr().out
+    assert code == 3
+    found = discover_logs([real_logs_dir]).logs
+    with ResultStore(db) as store:
+        counts = store.counts()
+        failures = store.failures()
+        assert store.integrity_problems() == []
+    # every real log is either stored or recorded as failed, plus the three junk paths
+    assert counts["logs"] + len(failures) == len(found) + 3
+    assert counts["logs"] >= len(found) - 4
+    assert {str(junk / "random.bin"), str(junk / "empty.tlog"), str(tmp_path / "no_logs_here")} <= set(failures["path"])
+    assert failures["error"].str.len().gt(0).all()
+    assert "failed:" in out
+    code = main(["compare", "--db", str(db), "--by", "firmware", "--json"])
+    import json
+
+    document = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert len(document["groups"]) >= 5
+    assert all(g["flights"] >= 1 and g["metrics"] for g in document["groups"])
+    assert len(document["failures"]) == len(failures)

@@ -1,0 +1,133 @@
+"""The CLI front door: exit codes, one-line errors, info JSON shape, export."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from flightlog.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLES = sorted((REPO / "sample_logs").glob("*.bin"))
+
+
+def sample_log() -> Path:
+    if not SAMPLES:
+        pytest.skip("no sample log in sample_logs/")
+    return SAMPLES[0]
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "flightlog", *args], capture_output=True, text=True,
+                          cwd=REPO, timeout=300)
+
+
+@pytest.mark.parametrize("make", ["missing", "empty", "directory", "garbage", "text"])
+def test_unreadable_input_is_one_line_exit_1(tmp_path, capsys, make):
+    path = tmp_path / f"{make}.bin"
+    if make == "empty":
+        path.write_bytes(b"")
+    elif make == "directory":
+        path.mkdir()
+    elif make == "garbage":
+        path.write_bytes(bytes(range(256)) * 40)
+    elif make == "text":
+        path.write_text("hello, this is not a flight log\n" * 50)
+    code = main(["info", str(path)])
+    err = capsys.readouterr().err
+    assert code == 1
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert str(path) in lines[0]
+    assert "Traceback" not in err
+
+
+def test_debug_shows_traceback(tmp_path):
+    proc = run_cli("info", str(tmp_path / "nope.bin"), "--debug")
+    assert proc.returncode == 1
+    assert "Traceback" in proc.stderr
+
+
+@pytest.mark.parametrize("argv", [["info"], ["frobnicate"], ["export", "x.bin", "--format", "xls", "-o", "d"], []])
+def test_usage_errors_exit_2(argv, capsys):
+    assert main(argv) == 2
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_info_json_shape():
+    log = sample_log()
+    proc = run_cli("info", str(log), "--json")
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    for key in ("log", "messages", "modes", "events", "issues", "flights"):
+        assert key in doc
+    assert doc["log"]["sha256"] and doc["log"]["format"] == "dataflash"
+    att = doc["messages"]["ATT"]
+    assert att["count"] > 0 and att["rate_hz"] > 0
+    assert "NaN" not in proc.stdout and "Infinity" not in proc.stdout
+
+
+def test_info_text_mentions_everything():
+    proc = run_cli("info", str(sample_log()))
+    assert proc.returncode == 0, proc.stderr
+    for word in ("vehicle", "firmware", "flights", "messages", "modes", "events", "parse issues"):
+        assert word in proc.stdout
+
+
+def test_damaged_log_exits_0_and_lists_issues(tmp_path):
+    data = sample_log().read_bytes()
+    cut = tmp_path / "cut.bin"
+    mid = len(data) // 2
+    cut.write_bytes(data[:mid] + b"\x00" * 4096 + bytes(range(256)) * 3 + data[mid:len(data) - 7])
+    proc = run_cli("info", str(cut), "--json")
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    kinds = {i["kind"] for i in doc["issues"]}
+    assert kinds & {"zero_block", "corrupt_bytes"}
+    assert "truncated_tail" in kinds
+    assert doc["messages"]["ATT"]["count"] > 0
+
+
+def test_export_csv_matches_frames(tmp_path):
+    import flightlog
+
+    log_path = sample_log()
+    out = tmp_path / "csv"
+    assert main(["export", str(log_path), "--format", "csv", "-o", str(out), "--messages", "ATT,MODE"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["ATT.csv", "MODE.csv"]
+    log = flightlog.read(log_path)
+    back = pd.read_csv(out / "ATT.csv")
+    assert list(back.columns) == list(log.messages["ATT"].columns)
+    assert len(back) == len(log.messages["ATT"])
+    pd.testing.assert_series_equal(back["time_s"], log.messages["ATT"]["time_s"], check_names=False)
+
+
+def test_export_parquet_round_trip(tmp_path):
+    pytest.importorskip("pyarrow")
+    import flightlog
+
+    log_path = sample_log()
+    out = tmp_path / "pq"
+    assert main(["export", str(log_path), "--format", "parquet", "-o", str(out)]) == 0
+    log = flightlog.read(log_path)
+    assert len(list(out.glob("*.parquet"))) == len(log.messages)
+    back = pd.read_parquet(out / "ATT.parquet")
+    pd.testing.assert_frame_equal(back, log.messages["ATT"].reset_index(drop=True), check_dtype=False)
+
+
+def test_export_unknown_message_is_an_error(tmp_path, capsys):
+    code = main(["export", str(sample_log()), "-o", str(tmp_path / "x"), "--messages", "NOPE"])
+    err = capsys.readouterr().err
+    assert code == 1 and "NOPE" in err and "ATT" in err
+
+
+def test_export_file_names_cannot_escape(tmp_path):
+    from flightlog.export import safe_file_stem
+
+    assert safe_file_stem("../../etc/passwd") == "______etc_passwd"
+    assert "/" not in safe_file_stem("a/b") and safe_file_stem("") == "_"

@@ -1,0 +1,197 @@
+"""Tracking metrics on synthetic signals with analytic answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from evaluation.metrics import MetricParameters, error_stats, window_metrics
+from evaluation.signals import CANDIDATES, SignalParameters, extract, wrap_deg
+from flightlog.log import Event, FlightLog, ModeChange, SourceInfo
+
+
+def _log(messages, modes=(), events=(), vehicle="copter"):
+    return FlightLog(messages=messages, formats={}, source=SourceInfo("synthetic.bin", "dataflash", 0),
+                     modes=tuple(modes), events=tuple(events), vehicle=vehicle)
+
+
+def _spec(axis, message):
+    return next(s for s in CANDIDATES[axis] if s.desired_message == message)
+
+
+def _att(t, des_roll, roll, des_yaw=None, yaw=None):
+    n = t.size
+    return pd.DataFrame({"TimeUS": (t * 1e6).astype(np.int64), "DesRoll": des_roll, "Roll": roll,
+                         "DesPitch": np.zeros(n), "Pitch": np.zeros(n),
+                         "DesYaw": np.zeros(n) if des_yaw is None else des_yaw,
+                         "Yaw": np.zeros(n) if yaw is None else yaw, "time_s": t})
+
+
+NO_SETTLE = SignalParameters(mode_settle_s=0.0, ekf_reset_settle_s=0.0)
+
+
+def test_constant_offset():
+    t = np.arange(0, 100, 0.1)
+    actual = np.full(t.size, 10.0)
+    stats = error_stats(actual + 0.5, actual, unit="deg")
+    assert stats.n == t.size
+    assert stats.mean_abs_error == pytest.approx(0.5)
+    assert stats.std_error == pytest.approx(0.0, abs=1e-12)
+    assert stats.bias == pytest.approx(0.5)
+    assert stats.rmse == pytest.approx(0.5)
+    assert stats.max_abs_error == pytest.approx(0.5)
+    assert stats.p95_abs_error == pytest.approx(0.5)
+    assert stats.percent_of_mean_actual == pytest.approx(5.0)
+
+
+def test_negative_offset_sign_of_bias():
+    actual = np.linspace(1, 3, 50)
+    stats = error_stats(actual - 0.2, actual, unit="m")
+    assert stats.bias == pytest.approx(-0.2)
+    assert stats.mean_abs_error == pytest.approx(0.2)
+    assert stats.percent_of_mean_actual == pytest.approx(0.2 / 2.0 * 100)
+
+
+def test_sinusoidal_error():
+    # Whole periods: mean|A sin| = 2A/pi, std = A/sqrt(2), rmse = A/sqrt(2), max = A.
+    amp = 2.0
+    t = np.arange(0, 10, 0.001)  # 10 periods of 1 Hz, 1 kHz
+    err = amp * np.sin(2 * np.pi * t)
+    actual = np.full(t.size, 20.0)
+    stats = error_stats(actual + err, actual, unit="m")
+    assert stats.mean_abs_error == pytest.approx(2 * amp / np.pi, rel=1e-4)
+    assert stats.std_error == pytest.approx(amp / np.sqrt(2), rel=1e-4)
+    assert stats.rmse == pytest.approx(amp / np.sqrt(2), rel=1e-4)
+    assert stats.bias == pytest.approx(0.0, abs=1e-9)
+    assert stats.max_abs_error == pytest.approx(amp, rel=1e-6)
+    # |sin| exceeds sin(0.475*pi... ) : the 95th percentile of |sin| is sin(0.95*pi/2).
+    assert stats.p95_abs_error == pytest.approx(amp * np.sin(0.95 * np.pi / 2), rel=1e-3)
+    assert stats.percent_of_mean_actual == pytest.approx(2 * amp / np.pi / 20 * 100, rel=1e-4)
+
+
+def test_std_is_population_std():
+    e = np.array([1.0, -1.0, 3.0, -3.0])
+    stats = error_stats(e, np.zeros(4) + 5, unit="m")
+    assert stats.std_error == pytest.approx(math.sqrt(5.0))  # ddof 0: mean of squares of deviations
+
+
+def test_percent_undefined_near_zero_actual():
+    stats = error_stats(np.full(10, 0.3), np.full(10, 0.01), unit="deg")
+    assert math.isnan(stats.percent_of_mean_actual)
+    custom = error_stats(np.full(10, 0.3), np.full(10, 0.01), unit="deg",
+                         params=MetricParameters(min_mean_abs_actual={"deg": 0.001}))
+    assert custom.percent_of_mean_actual == pytest.approx((0.29 / 0.01) * 100)
+
+
+def test_wrap_deg_range():
+    values = np.array([-540.0, -181.0, -180.0, -179.0, 0.0, 179.0, 180.0, 181.0, 359.0, 360.0, 540.0])
+    wrapped = wrap_deg(values)
+    assert np.all(wrapped > -180.0) and np.all(wrapped <= 180.0)
+    assert wrapped.tolist() == [180.0, 179.0, 180.0, -179.0, 0.0, 179.0, 180.0, -179.0, -1.0, 0.0, 180.0]
+
+
+def test_yaw_crossing_zero():
+    # Desired 359 deg, actual 1 deg: the error is -2 deg, not 358.
+    t = np.arange(0, 10, 0.1)
+    des = np.where(np.arange(t.size) % 2 == 0, 359.0, 1.0)
+    act = np.where(np.arange(t.size) % 2 == 0, 1.0, 359.0)
+    log = _log({"ATT": _att(t, np.zeros(t.size), np.zeros(t.size), des, act)})
+    pair = extract(log, _spec("yaw", "ATT"), NO_SETTLE)
+    m = window_metrics(pair, 0, 10)
+    assert m.stats.mean_abs_error == pytest.approx(2.0)
+    assert m.stats.bias == pytest.approx(0.0)
+    assert m.stats.std_error == pytest.approx(2.0)
+    assert m.stats.max_abs_error == pytest.approx(2.0)
+    # percent uses headings in [0, 360): mean |actual| = 180
+    assert m.stats.percent_of_mean_actual == pytest.approx(2.0 / 180.0 * 100)
+
+
+def test_half_open_window_and_coverage():
+    t = np.arange(0, 100, 0.1).round(6)
+    err = np.where(t < 50, 1.0, 3.0)
+    log = _log({"ATT": _att(t, err + 10, np.full(t.size, 10.0))})
+    pair = extract(log, _spec("roll", "ATT"), NO_SETTLE)
+    first = window_metrics(pair, 0, 50)
+    second = window_metrics(pair, 50, 100)
+    assert first.n == 500 and second.n == 500  # the sample at exactly 50 s belongs to the second window
+    assert first.stats.mean_abs_error == pytest.approx(1.0)
+    assert second.stats.mean_abs_error == pytest.approx(3.0)
+    assert first.coverage == pytest.approx(1.0)
+
+
+def test_gap_reduces_coverage_and_is_reported():
+    t = np.arange(0, 100, 0.1).round(6)
+    keep = (t < 40) | (t >= 60)
+    t = t[keep]
+    log = _log({"ATT": _att(t, np.full(t.size, 11.0), np.full(t.size, 10.0))})
+    pair = extract(log, _spec("roll", "ATT"), NO_SETTLE)
+    m = window_metrics(pair, 0, 100)
+    assert m.n == 800
+    assert m.coverage == pytest.approx(0.8, abs=1e-6)
+    assert len(m.gaps) == 1
+    assert m.gaps[0].start_s == pytest.approx(39.9) and m.gaps[0].end_s == pytest.approx(60.0)
+    assert m.stats.mean_abs_error == pytest.approx(1.0)
+
+
+def test_phase_with_no_samples():
+    t = np.arange(0, 10, 0.1)
+    log = _log({"ATT": _att(t, np.ones(t.size), np.zeros(t.size))})
+    pair = extract(log, _spec("roll", "ATT"), NO_SETTLE)
+    m = window_metrics(pair, 20, 30)
+    assert m.n == 0
+    assert m.coverage == 0.0
+    for v in (m.stats.mean_abs_error, m.stats.std_error, m.stats.percent_of_mean_actual, m.stats.bias,
+              m.stats.rmse, m.stats.max_abs_error, m.stats.p95_abs_error):
+        assert math.isnan(v)
+    d = m.to_dict()
+    assert d["n"] == 0 and d["excluded"] == []
+    empty = window_metrics(pair, 5, 5)  # zero-length window
+    assert empty.n == 0 and math.isnan(empty.coverage)
+
+
+def test_exclusion_windows_mode_settle_and_mode_without_loop():
+    # Position pair: loiter (5) has the XY loop, stabilize (0) does not. Error 1 m in loiter,
+    # 50 m in stabilize; the second after each mode change is excluded.
+    t = np.arange(0, 60, 0.1).round(6)
+    stab = (t >= 20) & (t < 40)
+    err = np.where(stab, 50.0, 1.0)
+    frame = pd.DataFrame({"TimeUS": (t * 1e6).astype(np.int64), "TPN": 5.0 + err, "PN": np.full(t.size, 5.0),
+                          "time_s": t})
+    modes = [ModeChange(0.0, 5, "LOITER"), ModeChange(20.0, 0, "STABILIZE"), ModeChange(40.0, 5, "LOITER")]
+    log = _log({"PSCN": frame}, modes=modes)
+    pair = extract(log, _spec("x", "PSCN"), SignalParameters(mode_settle_s=1.0))
+    m = window_metrics(pair, 0, 60)
+    assert m.stats.mean_abs_error == pytest.approx(1.0)
+    # 20 s stabilize + the settle second after returning to loiter at 40 s
+    assert m.n == 600 - 200 - 10
+    reasons = {iv.reason for iv in m.excluded}
+    assert "mode_settle" in reasons and any("STABILIZE" in r for r in reasons)
+    spans = sorted((iv.start_s, iv.end_s) for iv in m.excluded)
+    assert (20.0, 40.0) in spans and (40.0, 41.0) in spans
+    # The first MODE record is not a change: nothing excluded at t = 0.
+    assert all(iv.start_s > 0 for iv in m.excluded)
+
+
+def test_ekf_reset_excludes_yaw_only():
+    t = np.arange(0, 20, 0.1).round(6)
+    log = _log({"ATT": _att(t, np.ones(t.size), np.zeros(t.size), np.full(t.size, 10.0), np.full(t.size, 9.0))},
+               events=[Event(5.0, 62, "EKF_YAW_RESET")])
+    params = SignalParameters(mode_settle_s=1.0, ekf_reset_settle_s=2.0)
+    yaw = window_metrics(extract(log, _spec("yaw", "ATT"), params), 0, 20)
+    roll = window_metrics(extract(log, _spec("roll", "ATT"), params), 0, 20)
+    assert yaw.n == 200 - 20 and roll.n == 200
+    assert [(iv.start_s, iv.end_s) for iv in yaw.excluded] == [(5.0, 7.0)]
+
+
+def test_excluded_clipped_to_window_in_json_shape():
+    t = np.arange(0, 30, 0.1).round(6)
+    frame = pd.DataFrame({"TimeUS": (t * 1e6).astype(np.int64), "TPN": np.ones(t.size), "PN": np.zeros(t.size),
+                          "time_s": t})
+    modes = [ModeChange(0.0, 5, "LOITER"), ModeChange(10.0, 0, "STABILIZE"), ModeChange(20.0, 5, "LOITER")]
+    pair = extract(_log({"PSCN": frame}, modes=modes), _spec("x", "PSCN"), SignalParameters(mode_settle_s=0.0))
+    d = window_metrics(pair, 15, 30).to_dict()
+    assert d["excluded"] == [[15.0, 20.0]]
+    assert d["n"] == 100

@@ -1,0 +1,283 @@
+"""Flight and phase segmentation: synthetic flights with known phases, logs written with the
+DataFlash writer and read back, and the real logs (table in docs/phases_real_logs.md)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import flightlog
+from evaluation.phases import (PhaseParameters, flights_from_phases, parse_phase_spec, segment, segment_log)
+from flightlog.errors import UsageError
+from flightlog.log import ArmingChange, Event, FlightLog, ModeChange, SourceInfo
+
+from conftest import REAL_LOGS
+
+EV_NAMES = {10: "ARMED", 11: "DISARMED", 17: "LAND_COMPLETE_MAYBE", 18: "LAND_COMPLETE", 28: "NOT_LANDED"}
+
+
+def profile(t, segments):
+    """Piecewise-linear height: ``segments`` = [(t0, h0), (t1, h1), ...]."""
+    ts, hs = zip(*segments)
+    return np.interp(t, ts, hs)
+
+
+def one_flight(offset_s=0.0):
+    """Arm 10 s, liftoff 15 s, climb 1 m/s to 10 m at 25 s, hover to 85 s, sink 0.5 m/s to 105 s,
+    EV 18 at 106 s, disarm at 110 s (all shifted by ``offset_s``)."""
+    o = offset_s
+    height = [(o + 0, 0), (o + 15, 0), (o + 25, 10), (o + 85, 10), (o + 105, 0), (o + 120, 0)]
+    events = [(o + 10, 10), (o + 15, 28), (o + 106, 18), (o + 110, 11)]
+    return height, events
+
+
+def build_log(height_pts, events, t_end, arming=True, modes=(), noise_m=0.0, seed=1):
+    t = np.arange(0.0, t_end, 0.1).round(6)
+    h = profile(t, height_pts)
+    if noise_m:
+        h = h + np.random.default_rng(seed).normal(0, noise_m, t.size)
+    ctun = pd.DataFrame({"TimeUS": (t * 1e6).astype(np.int64), "DAlt": h, "Alt": h, "time_s": t})
+    evs = tuple(Event(float(ts), int(i), EV_NAMES.get(int(i), str(i))) for ts, i in sorted(events))
+    arm = tuple(ArmingChange(e.time_s, e.id == 10, "ARM") for e in evs if e.id in (10, 11)) if arming else ()
+    if not arming:
+        evs = tuple(e for e in evs if e.id not in (10, 11))
+    return FlightLog(messages={"CTUN": ctun}, formats={}, source=SourceInfo("synthetic.bin", "dataflash", 0),
+                     events=evs, arming=arm, modes=tuple(modes), vehicle="copter")
+
+
+def phases_of(flight):
+    return {p.name: (p.start_s, p.end_s) for p in flight.phases}
+
+
+def check_one(flight, offset_s=0.0, tol=2.0):
+    o = offset_s
+    ph = phases_of(flight)
+    assert ph["takeoff"][0] == pytest.approx(o + 14.0, abs=0.01)  # 1 s before EV 28
+    assert ph["takeoff"][1] == pytest.approx(o + 25.0, abs=tol)
+    assert ph["flight"][0] == ph["takeoff"][1]
+    assert ph["flight"][1] == pytest.approx(o + 85.0, abs=tol)
+    assert ph["land"][0] == ph["flight"][1]
+    assert ph["land"][1] == pytest.approx(o + 107.0, abs=0.01)  # 1 s after EV 18
+
+
+def test_single_flight_known_phases():
+    height, events = one_flight()
+    flights = segment(build_log(height, events, 120))
+    assert len(flights) == 1
+    f = flights[0]
+    assert (f.start_s, f.end_s) == (10.0, 110.0)
+    assert f.liftoff_s == 15.0 and f.touchdown_s == 106.0
+    check_one(f)
+    assert "EV 28" in f.phases[0].start_reason and "settled" in f.phases[0].end_reason
+    assert "descent" in f.phases[2].start_reason and "EV 18" in f.phases[2].end_reason
+
+
+def test_land_detector_chatter():
+    height, events = one_flight()
+    chatter = [(14.0, 28), (14.3, 18), (14.6, 17), (15.0, 28), (103.0, 17), (103.5, 28), (104.0, 18),
+               (104.2, 28), (106.0, 18), (106.4, 28), (106.5, 18), (107.0, 17), (107.5, 18)]
+    events = [e for e in events if e[1] not in (28, 18)] + chatter
+    flights = segment(build_log(height, events, 120, noise_m=0.03))
+    assert len(flights) == 1
+    ph = phases_of(flights[0])
+    assert ph["takeoff"][0] == pytest.approx(13.0, abs=0.01)  # first NOT_LANDED at 14 s
+    assert ph["takeoff"][1] == pytest.approx(25.0, abs=2.0)
+    assert ph["flight"][1] == pytest.approx(85.0, abs=2.0)
+    assert ph["land"][1] == pytest.approx(106.5 + 1.0, abs=0.01)  # first LAND_COMPLETE after the last NOT_LANDED
+    assert flights[0].touchdown_s == 106.5
+
+
+def test_no_arming_records_uses_airborne_interval():
+    height, events = one_flight()
+    seg = segment_log(build_log(height, events, 120, arming=False))
+    assert len(seg.flights) == 1
+    f = seg.flights[0]
+    assert f.start_s == pytest.approx(14.0) and f.end_s == pytest.approx(107.0)
+    check_one(f)
+    assert any("no arming" in n for n in seg.notes)
+
+
+def test_no_events_height_only():
+    height, _ = one_flight()
+    log = build_log(height, [(10, 10), (110, 11)], 120)
+    flights = segment(log)
+    assert len(flights) == 1
+    f = flights[0]
+    assert f.liftoff_s == pytest.approx(15.0, abs=1.0)
+    assert f.touchdown_s == pytest.approx(105.0, abs=1.5)
+    ph = phases_of(f)
+    assert ph["takeoff"][1] == pytest.approx(25.0, abs=2.0)
+    assert ph["flight"][1] == pytest.approx(85.0, abs=2.0)
+
+
+def test_two_flights_and_ground_time():
+    h1, e1 = one_flight()
+    h2, e2 = one_flight(200.0)
+    # Armed on the ground for 60 s before the second liftoff: ground time stays out of the phases.
+    e2 = [(t - 60 if i == 10 else t, i) for t, i in e2]
+    log = build_log(h1[:-1] + h2[1:], e1 + e2, 330)
+    flights = segment(log)
+    assert [f.index for f in flights] == [1, 2]
+    check_one(flights[0])
+    check_one(flights[1], 200.0)
+    assert flights[1].start_s == pytest.approx(150.0)
+
+
+def test_two_hops_in_one_armed_interval_split_and_merge():
+    # Land at 105 s, sit 40 s, take off again at 150 s without disarming: two flights.
+    height = [(0, 0), (15, 0), (25, 10), (85, 10), (105, 0), (150, 0), (160, 10), (200, 10), (220, 0), (240, 0)]
+    events = [(10, 10), (15, 28), (106, 18), (150, 28), (221, 18), (230, 11)]
+    flights = segment(build_log(height, events, 240))
+    assert len(flights) == 2
+    assert flights[0].touchdown_s == 106.0 and flights[1].liftoff_s == 150.0
+    # The same with 4 s on the ground is one flight (ground_merge_s = 10 s).
+    height = [(0, 0), (15, 0), (25, 10), (85, 10), (105, 0), (109, 0), (119, 10), (200, 10), (220, 0), (240, 0)]
+    events = [(10, 10), (15, 28), (106, 18), (109, 28), (221, 18), (230, 11)]
+    flights = segment(build_log(height, events, 240))
+    assert len(flights) == 1
+
+
+def test_ground_run_is_not_a_flight():
+    # Armed and NOT_LANDED, but the height never leaves the ground (bench test).
+    height = [(0, 0), (100, 0)]
+    seg = segment_log(build_log(height, [(10, 10), (15, 28), (50, 18), (60, 11)], 100, noise_m=0.05))
+    assert seg.flights == ()
+    assert any("dropped" in n for n in seg.notes) and any("no flight" in n for n in seg.notes)
+
+
+def test_land_mode_entry_starts_land():
+    height, events = one_flight()
+    modes = [ModeChange(0.0, 5, "LOITER"), ModeChange(70.0, 9, "LAND")]
+    flights = segment(build_log(height, events, 120, modes=modes))
+    land = flights[0].phase("land")
+    assert land.start_s == pytest.approx(70.0) and land.start_reason == "entry into LAND mode"
+
+
+def test_parse_phase_spec_and_overrides():
+    phases = parse_phase_spec("takeoff=0:200,flight=200:1250,land=1250:1500")
+    assert [(p.name, p.start_s, p.end_s, p.source) for p in phases] == [
+        ("takeoff", 0.0, 200.0, "override"), ("flight", 200.0, 1250.0, "override"), ("land", 1250.0, 1500.0, "override")]
+    flights = flights_from_phases(" land = 5.5:6 , takeoff=1:2")
+    assert len(flights) == 1 and [p.name for p in flights[0].phases] == ["takeoff", "land"]
+    assert (flights[0].start_s, flights[0].end_s) == (1.0, 6.0)
+
+
+@pytest.mark.parametrize("bad", ["", "takeoff", "takeoff=1", "takeoff=a:b", "takeoff=5:1", "cruise=1:2",
+                                 "takeoff=1:2,takeoff=3:4", "takeoff=1:2;flight=2:3", "flight=nan:5",
+                                 "flight=1:inf"])
+def test_malformed_phase_spec(bad):
+    with pytest.raises(UsageError, match="--phases"):
+        parse_phase_spec(bad)
+
+
+def test_rover_gets_one_flight_phase():
+    height, events = one_flight()
+    log = build_log(height, events, 120)
+    rover = FlightLog(messages=log.messages, formats={}, source=log.source, events=log.events,
+                      arming=log.arming, vehicle="rover")
+    flights = segment(rover)
+    assert len(flights) == 1 and [p.name for p in flights[0].phases] == ["flight"]
+
+
+# --------------------------------------------------------------------------- written .bin logs
+
+
+def _write_flight(path, height_pts, events, t_end, modes=()):
+    from flightlog.formats.dataflash_writer import write_dataflash
+
+    t = np.arange(0.0, t_end, 0.1).round(6)
+    h = profile(t, height_pts)
+    n = t.size
+    us = (t * 1e6).astype(np.int64)
+    z = np.zeros(n, dtype=np.float32)
+    ctun = pd.DataFrame({"TimeUS": us, "ThI": z, "ABst": z, "ThO": z, "ThH": z, "DAlt": h.astype(np.float32),
+                         "Alt": h.astype(np.float32), "BAlt": h.astype(np.float32), "DSAlt": z, "SAlt": z,
+                         "TAlt": z, "DCRt": np.zeros(n, np.int16), "CRt": np.zeros(n, np.int16), "time_s": t})
+    att = pd.DataFrame({"TimeUS": us, "DesRoll": z + 1, "Roll": z, "DesPitch": z, "Pitch": z, "DesYaw": z,
+                        "Yaw": z, "AEKF": np.full(n, 3, np.uint8), "time_s": t})
+    ev_t = np.array([e[0] for e in events if e[1] not in (10, 11)])
+    ev = pd.DataFrame({"TimeUS": (ev_t * 1e6).astype(np.int64),
+                       "Id": np.array([e[1] for e in events if e[1] not in (10, 11)], np.uint8), "time_s": ev_t})
+    arm_ev = [e for e in events if e[1] in (10, 11)]
+    arm_t = np.array([e[0] for e in arm_ev])
+    arm = pd.DataFrame({"TimeUS": (arm_t * 1e6).astype(np.int64),
+                        "ArmState": np.array([e[1] == 10 for e in arm_ev], np.uint8),
+                        "ArmChecks": np.zeros(len(arm_ev), np.uint32), "Forced": np.zeros(len(arm_ev), np.uint8),
+                        "Method": np.zeros(len(arm_ev), np.uint8), "time_s": arm_t})
+    frames = {"CTUN": ctun, "ATT": att, "EV": ev, "ARM": arm}
+    if modes:
+        mt = np.array([m[0] for m in modes])
+        frames["MODE"] = pd.DataFrame({"TimeUS": (mt * 1e6).astype(np.int64),
+                                       "Mode": np.array([m[1] for m in modes], np.int8),
+                                       "ModeNum": np.array([m[1] for m in modes], np.uint8),
+                                       "Rsn": np.ones(len(modes), np.uint8), "time_s": mt})
+    frames["MSG"] = pd.DataFrame({"TimeUS": np.array([0], np.int64), "Message": ["ArduCopter V4.5.7 (abcdef12)"],
+                                  "time_s": np.array([0.0])})
+    write_dataflash(path, frames)
+
+
+def test_written_log_round_trip_two_flights(tmp_path):
+    h1, e1 = one_flight()
+    h2, e2 = one_flight(200.0)
+    path = tmp_path / "two_flights.bin"
+    _write_flight(path, h1[:-1] + h2[1:], e1 + e2, 330, modes=[(1.0, 5), (270.0, 9)])
+    log = flightlog.read(path)
+    flights = segment(log)
+    assert len(flights) == 2
+    check_one(flights[0])
+    f2 = phases_of(flights[1])
+    assert f2["takeoff"][0] == pytest.approx(214.0, abs=0.01)
+    assert f2["land"][0] == pytest.approx(270.0, abs=0.01)  # LAND mode entered at 270 s
+    assert f2["land"][1] == pytest.approx(307.0, abs=0.01)
+
+
+# --------------------------------------------------------------------------- real logs
+
+#: Phases found in the real logs (seconds since boot), checked by eye on the height plots;
+#: docs/phases_real_logs.md holds the same table. flight index -> (takeoff start, flight start,
+#: land start, land end).
+REAL_PHASES = {
+    "beastayyg__sample.bin": [(213.3, 218.3, 243.5, 251.4), (885.9, 890.6, 905.2, 909.3)],
+    "dronekitla__log171.bin": [(81.8, 93.2, 229.5, 240.0)],
+    "erlerobot__pxf_copter_2014-12-05_218.BIN": [(76.1, 82.6, 361.0, 406.5)],
+    "joeydouglas__2014-10-18_20-04-24.bin": [(318.9, 329.8, 618.3, 645.5)],
+    "peterbarker__3.BIN": [(139.9, 160.1, 244.7, 251.3)],
+    "suweipeng__chibios_log.bin": [(18.8, 23.3, 251.9, 261.2)],
+    "ardupilot_loganalyzer__mechanical_fail.log": [(72.9, 87.9, 157.9, 177.1)],
+    "peterbarker__1.BIN": [(55.4, 68.8, 201.0, 211.4), (351.2, 356.7, 361.2, 376.0), (410.9, 416.9, 421.5, 425.6),
+                           (447.8, 457.3, 468.6, 477.1), (533.9, 575.2, 592.6, 605.4), (624.3, 638.4, 641.0, 655.3),
+                           (757.4, 776.6, 833.5, 846.3), (870.0, 900.6, 900.6, 902.8)],
+    "fdeedat__00000008.BIN": [],  # armed and NOT_LANDED, but it never rose more than 0.6 m
+    "fdeedat__00000010.BIN": [],
+}
+
+
+@pytest.mark.parametrize("name", sorted(REAL_PHASES))
+def test_real_log_phases(name):
+    path = REAL_LOGS / name
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    flights = segment(flightlog.read(path))
+    expected = REAL_PHASES[name]
+    assert len(flights) == len(expected)
+    for flight, (t0, t1, t2, t3) in zip(flights, expected):
+        got = [flight.phases[0].start_s, flight.phases[1].start_s, flight.phases[2].start_s, flight.phases[2].end_s]
+        np.testing.assert_allclose(got, [t0, t1, t2, t3], atol=1.5)
+        for a, b in zip(flight.phases, flight.phases[1:]):
+            assert a.end_s == b.start_s
+        assert all(p.start_reason and p.end_reason for p in flight.phases)
+
+
+@pytest.mark.parametrize("name", ["erlerobot__pxf_plane_2014-12-05_E.BIN", "erlerobot__pxf_rover_2014-08-25_61.BIN",
+                                  "amc__backend_log_80k_truncated.bin", "gridlines__kresge_01.tlog",
+                                  "phoenix__mission1_2018-09-17_16-44-06.tlog", "andy8901__log_11_2026-6-3-09-17-42.bin"])
+def test_real_log_other_vehicles_do_not_crash(name):
+    path = REAL_LOGS / name
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    seg = segment_log(flightlog.read(path))
+    for f in seg.flights:
+        assert f.start_s <= f.phases[0].start_s <= f.phases[-1].end_s <= f.end_s + 1e-9

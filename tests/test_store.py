@@ -1,0 +1,153 @@
+"""The SQLite result store: schema versions, one transaction per log, concurrent writers."""
+
+from __future__ import annotations
+
+import multiprocessing
+import sqlite3
+
+import pytest
+
+from flightlog.batch.results import LogFailure, LogResult, LogTask, RunResult
+from flightlog.batch.store import SCHEMA_VERSION, ResultStore, StoreError, StoreVersionError
+
+TOOL = "test-1"
+
+
+def metrics_document(n_flights: int = 1, error: float = 0.5) -> dict:
+    """A flightlog.metrics/1 document with two phases and two axes per flight."""
+    flights = []
+    for index in range(1, n_flights + 1):
+        phases = []
+        for k, name in enumerate(("takeoff", "flight")):
+            metrics = [
+                {"axis": axis, "quantity": "angle", "unit": "deg", "desired": f"ATT.Des{axis.title()}",
+                 "actual": f"ATT.{axis.title()}", "scale": 1.0, "n": 100, "coverage": 1.0, "excluded": 0,
+                 "mean_abs_error": error * (j + 1), "std_error": 0.1, "percent_of_mean_actual": float("nan"),
+                 "bias": 0.0, "rmse": error, "max_abs_error": 2 * error, "p95_abs_error": 1.5 * error}
+                for j, axis in enumerate(("roll", "pitch"))
+            ]
+            phases.append({"name": name, "start_s": 10.0 * k, "end_s": 10.0 * (k + 1), "source": "auto",
+                           "reason": "test", "metrics": metrics})
+        flights.append({"index": index, "start_s": 0.0, "end_s": 20.0, "phases": phases})
+    return {"schema": "flightlog.metrics/1", "flights": flights, "issues": []}
+
+
+def result(sha: str, *, runs=("recorded",), path: str | None = None, label: str | None = None,
+           n_flights: int = 1) -> LogResult:
+    task = LogTask(path=path or f"/logs/{sha}.bin", sha256=sha, tool_version=TOOL, runs=tuple(runs), label=label)
+    return LogResult(
+        task=task, format="dataflash", size_bytes=1234, vehicle="copter", firmware="ArduCopter V4.5.7 (abc)",
+        firmware_version="4.5.7", params={"ATC_RAT_RLL_P": 0.135, "FRAME_CLASS": 1.0}, param_hash="p" * 16,
+        gains_hash="g" * 16,
+        runs=tuple(RunResult(name, metrics_document(n_flights), gains={"ATC_RAT_RLL_P": 0.135}) for name in runs),
+    )
+
+
+def test_new_database_has_current_schema_version(tmp_path):
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        assert store.schema_version == SCHEMA_VERSION
+        assert store.counts() == {"logs": 0, "params": 0, "runs": 0, "metrics": 0, "failures": 0}
+    con = sqlite3.connect(tmp_path / "r.sqlite")
+    assert con.execute("SELECT version FROM schema_version").fetchall() == [(SCHEMA_VERSION,)]
+    assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    con.close()
+
+
+def test_newer_schema_version_is_refused_and_left_alone(tmp_path):
+    db = tmp_path / "r.sqlite"
+    ResultStore(db).close()
+    con = sqlite3.connect(db)
+    con.execute("UPDATE schema_version SET version = ?", (SCHEMA_VERSION + 1,))
+    con.commit()
+    con.close()
+    with pytest.raises(StoreVersionError, match=rf"schema version {SCHEMA_VERSION + 1}.*newer flightlog"):
+        ResultStore(db)
+    con = sqlite3.connect(db)
+    assert con.execute("SELECT version FROM schema_version").fetchone()[0] == SCHEMA_VERSION + 1
+    con.close()
+
+
+def test_foreign_database_and_non_database_are_refused(tmp_path):
+    other = tmp_path / "other.sqlite"
+    con = sqlite3.connect(other)
+    con.execute("CREATE TABLE t (x)")
+    con.commit()
+    con.close()
+    with pytest.raises(StoreError, match="not a flightlog result database"):
+        ResultStore(other)
+    junk = tmp_path / "junk.sqlite"
+    junk.write_bytes(b"this is no database" * 100)
+    with pytest.raises(StoreError, match="cannot be used as a result database"):
+        ResultStore(junk)
+
+
+def test_write_result_stores_every_metric_once(tmp_path):
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        store.write_result(result("a" * 64, n_flights=2))
+        counts = store.counts()
+        assert counts == {"logs": 1, "params": 2, "runs": 1, "metrics": 2 * 2 * 2, "failures": 0}
+        rows = store.metric_rows()
+        assert set(rows["phase"]) == {"takeoff", "flight"}
+        assert rows["percent_of_mean_actual"].isna().all()  # NaN stored as NULL
+        assert (rows["sha256"] == "a" * 64).all() and (rows["param_hash"] == "p" * 16).all()
+        # the same log again (e.g. a second writer) adds nothing
+        store.write_result(result("a" * 64, n_flights=2))
+        assert store.counts() == counts
+        assert store.stored_runs("a" * 64, TOOL) == {"recorded"}
+        assert store.stored_runs("a" * 64, "other-version") == set()
+        # a replay run added later joins the same log
+        store.write_result(result("a" * 64, runs=("hybrid",), n_flights=2))
+        assert store.stored_runs("a" * 64, TOOL) == {"recorded", "hybrid"}
+        assert store.counts()["logs"] == 1 and store.counts()["metrics"] == 16
+        assert store.integrity_problems() == []
+
+
+def test_a_failing_write_leaves_nothing_behind(tmp_path):
+    bad = result("b" * 64)
+    broken = dict(bad.runs[0].document)
+    broken["flights"] = [dict(broken["flights"][0], index="not a number")]
+    bad = LogResult(**{**bad.__dict__, "runs": (RunResult("recorded", broken),)})
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        with pytest.raises(ValueError):
+            store.write_result(bad)
+        assert store.counts() == {"logs": 0, "params": 0, "runs": 0, "metrics": 0, "failures": 0}
+
+
+def test_failures_are_replaced_and_cleared_by_success(tmp_path):
+    task = LogTask(path="/logs/x.bin", sha256="c" * 64, tool_version=TOOL)
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        store.write_failure(LogFailure(task, "CorruptLogError", "/logs/x.bin: first error"))
+        store.write_failure(LogFailure(task, "CorruptLogError", "/logs/x.bin: second error"))
+        failures = store.failures()
+        assert len(failures) == 1 and failures.loc[0, "error"] == "/logs/x.bin: second error"
+        store.write_result(result("c" * 64, path="/logs/x.bin"))
+        assert store.failures().empty
+
+
+def _write_many(db: str, start: int, shared: int, queue) -> None:
+    with ResultStore(db, timeout_s=30) as store:
+        for i in range(start, start + 25):
+            store.write_result(result(f"{i:064x}"))
+        for i in range(shared):  # the same logs as the other writer
+            store.write_result(result(f"{10_000 + i:064x}"))
+    queue.put("done")
+
+
+def test_two_processes_writing_at_once_lose_nothing(tmp_path):
+    db = str(tmp_path / "r.sqlite")
+    ResultStore(db).close()
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    procs = [ctx.Process(target=_write_many, args=(db, start, 10, queue)) for start in (0, 1000)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(60)
+    assert [p.exitcode for p in procs] == [0, 0]
+    assert [queue.get(timeout=5) for _ in procs] == ["done", "done"]
+    with ResultStore(db) as store:
+        counts = store.counts()
+        assert counts["logs"] == 25 + 25 + 10
+        assert counts["runs"] == counts["logs"]
+        assert counts["metrics"] == counts["logs"] * 4
+        assert store.integrity_problems() == []
