@@ -17,8 +17,8 @@ from evaluation.metrics import DEFAULT_METRIC_PARAMETERS, AxisMetrics, MetricPar
 from evaluation.phases import (DEFAULT_PHASE_PARAMETERS, Flight, Phase, PhaseParameters, flights_from_phases,
                                parse_phase_spec, segment_log)
 from evaluation.response import AxisResponse, axis_response
-from evaluation.signals import (DEFAULT_SIGNAL_PARAMETERS, SignalPair, SignalParameters, discover, extract,
-                                setpoint_messages)
+from evaluation.signals import (CANDIDATES, DEFAULT_SIGNAL_PARAMETERS, SignalPair, SignalParameters, discover,
+                                extract, is_mavlink)
 from flightlog.errors import MissingMessageError
 from flightlog.log import FlightLog
 
@@ -119,7 +119,7 @@ class Evaluation:
                     row = {"flight": f.index, "phase": pe.phase.name, "phase_start_s": pe.phase.start_s,
                            "phase_end_s": pe.phase.end_s, "source": pe.phase.source}
                     d = m.to_dict()
-                    d["excluded_s"] = float(sum(iv.end_s - iv.start_s for iv in m.excluded))
+                    d["excluded_s"] = _union_length(m.excluded)
                     for key in ("excluded", "excluded_reasons", "gaps"):
                         d.pop(key)
                     row.update(d)
@@ -131,6 +131,17 @@ class Evaluation:
         return pd.DataFrame(rows, columns=columns)
 
 
+def _union_length(intervals) -> float:
+    """Total length (s) covered by possibly overlapping intervals."""
+    total, end = 0.0, -np.inf
+    for iv in sorted(intervals, key=lambda i: i.start_s):
+        start = max(iv.start_s, end)
+        if iv.end_s > start:
+            total += iv.end_s - start
+        end = max(end, iv.end_s)
+    return float(total)
+
+
 def _pair_summary(pair: SignalPair) -> dict:
     s = pair.spec
     return {"axis": s.axis, "quantity": s.quantity, "unit": s.unit, "desired": s.desired, "actual": s.actual,
@@ -139,9 +150,14 @@ def _pair_summary(pair: SignalPair) -> dict:
 
 
 def _needed(log: FlightLog) -> list[str]:
-    if log.source.format == "tlog":
-        return ["ATTITUDE_TARGET", "NAV_CONTROLLER_OUTPUT", "POSITION_TARGET_LOCAL_NED"]
-    return [m for m in setpoint_messages() if m.isalpha() and m.isupper() and "_" not in m]
+    """One ``desired vs actual`` description per setpoint message that would do, for this format."""
+    tlog = log.source.format == "tlog"
+    seen: dict[str, str] = {}
+    for specs in CANDIDATES.values():
+        for spec in specs:
+            if is_mavlink(spec.desired_message) == tlog and spec.desired_message not in seen:
+                seen[spec.desired_message] = f"{spec.desired} vs {spec.actual}"
+    return list(seen.values())
 
 
 def evaluate(

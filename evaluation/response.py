@@ -9,9 +9,10 @@ Steps: a setpoint step is a change of the desired value by at least
 * ``settling_time_s``: time from the step until the actual stays within ``settle_band`` (5 %) of
   the step around the new setpoint, until the end of the hold window (None if it never does).
 
-Bandwidth: the frequency response H(f) = P_da(f) / P_dd(f) from Welch estimates
-(``scipy.signal.csd`` / ``welch``, Hann windows, 50 % overlap) over the contiguous valid
-stretches of the pair; the tracking bandwidth is the lowest frequency at which |H| falls below
+Bandwidth: the frequency response H(f) = P_da(f) / P_dd(f) from Welch estimates (Hann
+windows from ``scipy.signal.get_window``, 50 % overlap, mean removed per segment: the estimate
+of ``scipy.signal.csd``/``welch``, vectorised over segments) averaged over the contiguous valid
+stretches of the pair (segments of about 10 s); the tracking bandwidth is the lowest frequency at which |H| falls below
 -3 dB (1/sqrt(2)), interpolated in dB between bins. The coherence there tells how much to trust it.
 """
 
@@ -98,11 +99,16 @@ class AxisResponse:
                 "welch_segments": 0 if f is None else f.segments, "note": self.note}
 
 
-def _level(t: np.ndarray, v: np.ndarray, lo: float, hi: float) -> tuple[float, float, int]:
-    sel = (t >= lo) & (t < hi)
-    if not sel.any():
-        return float("nan"), float("nan"), 0
-    return float(np.median(v[sel])), float(np.std(v[sel])), int(sel.sum())
+def _window_stats(t: np.ndarray, cs: np.ndarray, cs2: np.ndarray, lo_s: np.ndarray, hi_s: np.ndarray,
+                  right: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean, std and count of the samples in [lo_s, hi_s) (``right``: [lo_s, hi_s]) from prefix sums."""
+    lo = np.searchsorted(t, lo_s, side="left")
+    hi = np.searchsorted(t, hi_s, side="right" if right else "left")
+    n = hi - lo
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = (cs[hi] - cs[lo]) / n
+        var = (cs2[hi] - cs2[lo]) / n - mean * mean
+    return mean, np.sqrt(np.clip(var, 0.0, None)), n
 
 
 def _crossing(t: np.ndarray, v: np.ndarray, level: float, rising: bool) -> float | None:
@@ -127,29 +133,36 @@ def detect_steps(time_s: np.ndarray, desired: np.ndarray, actual: np.ndarray, un
     if t.size < 4 or not np.isfinite(min_step):
         return []
     ahead = np.interp(t + params.rise_window_s, t, d) - d
-    cand = np.abs(ahead) >= min_step
+    idx = np.flatnonzero(np.abs(ahead) >= min_step)
+    idx = idx[(t[idx] - params.pre_s >= t[0]) & (t[idx] + params.rise_window_s + params.hold_s <= t[-1])]
+    if idx.size == 0:
+        return []
+    cs = np.concatenate(([0.0], np.cumsum(d)))
+    cs2 = np.concatenate(([0.0], np.cumsum(d * d)))
+    tc = t[idx]
+    m0, s0, n0 = _window_stats(t, cs, cs2, tc - params.pre_s, tc, right=True)
+    after = tc + params.rise_window_s
+    m1, s1, n1 = _window_stats(t, cs, cs2, after, after + params.hold_s)
+    amp_all = m1 - m0
+    tol = params.steady_fraction * np.abs(amp_all)
+    ok = (n0 >= 2) & (n1 >= 2) & (np.abs(amp_all) >= min_step) & (s0 <= tol) & (s1 <= tol)
     steps: list[StepResponse] = []
-    i = 0
     next_allowed = -np.inf
-    idx = np.flatnonzero(cand)
-    for i in idx:
-        t0 = float(t[i])
-        if t0 < next_allowed or t0 + params.rise_window_s + params.hold_s > t[-1] or t0 - params.pre_s < t[0]:
+    for k in np.flatnonzero(ok):
+        t0 = float(tc[k])
+        if t0 < next_allowed:
             continue
-        initial, s0, n0 = _level(t, d, t0 - params.pre_s, t0 + 1e-9)
-        final, s1, n1 = _level(t, d, t0 + params.rise_window_s, t0 + params.rise_window_s + params.hold_s)
+        initial, final = float(m0[k]), float(m1[k])
         amp = final - initial
-        if n0 < 2 or n1 < 2 or abs(amp) < min_step:
-            continue
-        if s0 > params.steady_fraction * abs(amp) or s1 > params.steady_fraction * abs(amp):
-            continue
         # The step starts at the last sample still at the initial level.
-        w = (t >= t0) & (t <= t0 + params.rise_window_s)
-        moved = np.flatnonzero(np.abs(d[w] - initial) > params.steady_fraction * abs(amp))
-        t_step = float(t[w][moved[0] - 1]) if moved.size and moved[0] > 0 else t0
+        w0 = int(np.searchsorted(t, t0, side="left"))
+        w1 = int(np.searchsorted(t, t0 + params.rise_window_s, side="right"))
+        moved = np.flatnonzero(np.abs(d[w0:w1] - initial) > params.steady_fraction * abs(amp))
+        t_step = float(t[w0 + moved[0] - 1]) if moved.size and moved[0] > 0 else t0
         end = t0 + params.rise_window_s + params.hold_s
-        r = (t >= t_step) & (t <= end)
-        tr, ar = t[r], a[r]
+        r0 = int(np.searchsorted(t, t_step, side="left"))
+        r1 = int(np.searchsorted(t, end, side="right"))
+        tr, ar = t[r0:r1], a[r0:r1]
         rising = amp > 0
         t10 = _crossing(tr, ar, initial + 0.1 * amp, rising)
         t90 = _crossing(tr, ar, initial + 0.9 * amp, rising)
@@ -177,9 +190,33 @@ def _stretches(t: np.ndarray, valid: np.ndarray, dt: float) -> list[np.ndarray]:
     return np.split(idx, breaks)
 
 
-def frequency_response(pair: SignalPair, start_s: float, end_s: float, *, nperseg: int = 256,
-                       min_coherence: float = 0.5) -> FrequencyResponse | None:
-    """Welch estimate of the desired -> actual response of ``pair`` in [start_s, end_s)."""
+def _segment_spectra(d: np.ndarray, a: np.ndarray, nperseg: int, fs: float
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """Summed one-sided Welch spectra (P_dd, P_da, P_aa) of Hann-windowed, mean-removed segments
+    with 50 % overlap; the same estimate as ``scipy.signal.csd(d, a, detrend="constant")`` times
+    the number of segments, computed for all segments at once."""
+    step = nperseg // 2
+    window = sps.get_window("hann", nperseg)
+    scale = 1.0 / (fs * np.sum(window ** 2))
+    segs_d = np.lib.stride_tricks.sliding_window_view(d, nperseg)[::step]
+    segs_a = np.lib.stride_tricks.sliding_window_view(a, nperseg)[::step]
+    fd = np.fft.rfft((segs_d - segs_d.mean(axis=1, keepdims=True)) * window, axis=1)
+    fa = np.fft.rfft((segs_a - segs_a.mean(axis=1, keepdims=True)) * window, axis=1)
+    pdd = np.sum(np.abs(fd) ** 2, axis=0) * scale
+    paa = np.sum(np.abs(fa) ** 2, axis=0) * scale
+    pda = np.sum(np.conj(fd) * fa, axis=0) * scale
+    one_sided = np.ones(pdd.size)
+    one_sided[1:-1 if nperseg % 2 == 0 else None] = 2.0
+    return pdd * one_sided, pda * one_sided, paa * one_sided, np.fft.rfftfreq(nperseg, 1.0 / fs), segs_d.shape[0]
+
+
+def frequency_response(pair: SignalPair, start_s: float, end_s: float, *, segment_s: float = 10.0,
+                       min_samples: int = 32) -> FrequencyResponse | None:
+    """Welch estimate of the desired -> actual response of ``pair`` in [start_s, end_s).
+
+    Segments are about ``segment_s`` long (a power of two of samples), shortened to the longest
+    contiguous valid stretch; stretches shorter than a segment are not used.
+    """
     dt = pair.nominal_dt_s
     if not np.isfinite(dt) or dt <= 0:
         return None
@@ -187,34 +224,32 @@ def frequency_response(pair: SignalPair, start_s: float, end_s: float, *, nperse
     sel = pair.window(start_s, end_s) & pair.valid
     runs = _stretches(pair.time_s, sel, dt)
     longest = max((r.size for r in runs), default=0)
-    nseg = int(min(nperseg, longest))
-    if nseg < 32:
+    nseg = int(min(2 ** int(round(np.log2(max(segment_s * fs, 2.0)))), longest))
+    if nseg < min_samples:
         return None
-    pdd = pda = paa = None
+    pdd = pda = paa = freq = None
     total = 0
     for run in runs:
         if run.size < nseg:
             continue
         t = pair.time_s[run]
-        grid = t[0] + np.arange(int((t[-1] - t[0]) / dt) + 1) * dt
+        grid = t[0] + np.arange(int(round((t[-1] - t[0]) / dt)) + 1) * dt
         d, a = pair.desired[run], pair.actual[run]
         if pair.spec.angle:
             d = np.degrees(np.unwrap(np.radians(d)))
-            a = np.degrees(np.unwrap(np.radians(a)))
+            a = d - pair.error[run]
         d = np.interp(grid, t, d)
         a = np.interp(grid, t, a)
         if grid.size < nseg:
             continue
-        k = 1 + (grid.size - nseg) // (nseg // 2)
-        f, s_dd = sps.welch(d, fs=fs, nperseg=nseg, detrend="constant")
-        _, s_da = sps.csd(d, a, fs=fs, nperseg=nseg, detrend="constant")
-        _, s_aa = sps.welch(a, fs=fs, nperseg=nseg, detrend="constant")
-        pdd = s_dd * k if pdd is None else pdd + s_dd * k
-        pda = s_da * k if pda is None else pda + s_da * k
-        paa = s_aa * k if paa is None else paa + s_aa * k
+        s_dd, s_da, s_aa, freq, k = _segment_spectra(d, a, nseg, fs)
+        pdd = s_dd if pdd is None else pdd + s_dd
+        pda = s_da if pda is None else pda + s_da
+        paa = s_aa if paa is None else paa + s_aa
         total += k
     if total == 0:
         return None
+    f = freq
     with np.errstate(divide="ignore", invalid="ignore"):
         h = pda / pdd
         coh = np.abs(pda) ** 2 / (pdd * paa)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Callable, Iterable, Sequence
 
 import numpy as np
@@ -267,9 +268,9 @@ class SignalPair:
     def axis(self) -> str:
         return self.spec.axis
 
-    @property
+    @cached_property
     def error(self) -> np.ndarray:
-        """``desired - actual``; angles wrapped to (-180, 180]."""
+        """``desired - actual``; angles wrapped to (-180, 180] (computed once)."""
         e = self.desired - self.actual
         return wrap_deg(e) if self.spec.angle else e
 
@@ -437,6 +438,13 @@ def _interp_onto(t_src: np.ndarray, v_src: np.ndarray, t_dst: np.ndarray, max_ga
     return out, good
 
 
+def _nominal_dt(time_s: np.ndarray) -> float:
+    """Median positive sample interval (s); NaN with fewer than two distinct times."""
+    steps = np.diff(time_s[np.isfinite(time_s)])
+    steps = steps[steps > 0]
+    return float(np.median(steps)) if steps.size else float("nan")
+
+
 def _mode_number(mode) -> int | None:
     if mode.number is not None:
         return int(mode.number)
@@ -502,8 +510,7 @@ def activity_exclusions(log: FlightLog, spec: PairSpec, params: SignalParameters
         if gate and number is not None and number not in allowed:
             out.append(Interval(t, t_next, f"mode {name} has no {spec.loop} loop"))
         if i > 0 and params.mode_settle_s > 0:  # the first record is no change
-            out.append(Interval(t, min(t + params.mode_settle_s, max(t_next, t + params.mode_settle_s)),
-                                "mode_settle"))
+            out.append(Interval(t, t + params.mode_settle_s, "mode_settle"))
     if params.ekf_reset_settle_s > 0:
         for ev in log.events:
             loops = EKF_RESET_EVENTS.get(int(ev.id))
@@ -552,7 +559,7 @@ def extract(log: FlightLog, spec: PairSpec, params: SignalParameters = DEFAULT_S
     if spec.heading:
         des = np.mod(des, 360.0)
         act = np.mod(act, 360.0)
-    dt = float(np.median(np.diff(td))) if td.size > 1 else float("nan")
+    dt = _nominal_dt(td)
     finite = np.isfinite(des) & np.isfinite(act) & np.isfinite(td)
     intervals: list[Interval] = []
     intervals += _mask_runs(td, ~gap_ok & np.isfinite(td), f"gap in {spec.actual_message}", dt)
@@ -581,6 +588,11 @@ def signal_pairs(log: FlightLog, axes: Iterable[str] | None = None,
                  params: SignalParameters = DEFAULT_SIGNAL_PARAMETERS) -> dict[str, SignalPair]:
     """:func:`discover` then :func:`extract` every pair found."""
     return {axis: extract(log, spec, params) for axis, spec in discover(log, axes).items()}
+
+
+def is_mavlink(message: str) -> bool:
+    """True for MAVLink (tlog) message names such as ``ATTITUDE`` or ``NAV_CONTROLLER_OUTPUT``."""
+    return "_" in message or message == "ATTITUDE"
 
 
 def setpoint_messages() -> tuple[str, ...]:
@@ -632,16 +644,14 @@ def data_sufficiency(log: FlightLog) -> list[SufficiencyRow]:
     for axis in AXES:
         spec = resolve(log, axis)
         if spec is None:
-            alts = [s for s in CANDIDATES[axis] if (s.desired_message.isupper() and "_" in s.desired_message) == tlog
-                    or (tlog and s.desired_message in ("ATTITUDE_TARGET",))]
-            alts = alts or list(CANDIDATES[axis])
+            alts = [s for s in CANDIDATES[axis] if is_mavlink(s.desired_message) == tlog] or list(CANDIDATES[axis])
             rows.append(SufficiencyRow(axis, " | ".join(dict.fromkeys(s.desired for s in alts)),
                                        " | ".join(dict.fromkeys(s.actual for s in alts)), False, float("nan"), 0,
                                        "not logged"))
             continue
         frame = _frame(log, spec.desired_message)
         t = np.sort(frame["time_s"].to_numpy(dtype=np.float64))
-        dt = float(np.median(np.diff(t))) if t.size > 1 else float("nan")
+        dt = _nominal_dt(t)
         rate = 1.0 / dt if dt > 0 else float("nan")
         note = spec.note
         if not spec.same_message:

@@ -21,13 +21,11 @@ TABLES = (
 )
 
 
-def _num(value: float | None, digits: int = 4) -> str:
+def _num(value: float | None) -> str:
+    """Four significant digits like the paper (0.1228, 1.665); "-" when undefined."""
     if value is None or not math.isfinite(value):
         return "-"
-    if value != 0 and abs(value) < 10 ** -(digits - 1):
-        return f"{value:.{digits - 1}e}"
-    return f"{value:.{digits}g}" if abs(value) >= 1000 else f"{value:.{digits}f}".rstrip("0").rstrip(".") \
-        if "." in f"{value:.{digits}f}" else f"{value:.{digits}f}"
+    return f"{value:.4g}"
 
 
 def _pct(value: float | None) -> str:
@@ -71,22 +69,25 @@ def flight_tables(flight: FlightEvaluation) -> str:
         lines.append(f"{title} ({first.unit})")
         headers = ["phase"]
         for a in present:
-            headers += [f"{a} mean|e|", f"{a} std", f"{a} %", f"{a} n"]
+            headers += [f"{a} mean|e|", f"{a} std", f"{a} %"]
         rows = []
         for pe in flight.phases:
             row = [pe.phase.name]
             for a in present:
                 m = pe.axis(a)
                 if m is None:
-                    row += ["-", "-", "-", "0"]
+                    row += ["-", "-", "-"]
                 else:
                     row += [_num(m.stats.mean_abs_error), _num(m.stats.std_error),
-                            _pct(m.stats.percent_of_mean_actual), str(m.n)]
+                            _pct(m.stats.percent_of_mean_actual)]
             rows.append(row)
         lines += _render(headers, rows)
         sources = sorted({f"{a}: {m.desired} vs {m.actual}" for pe in flight.phases for a in present
                           if (m := pe.axis(a)) is not None})
+        counts = ", ".join(f"{pe.phase.name} {max((m.n for a in present if (m := pe.axis(a)) is not None), default=0)}"
+                           for pe in flight.phases)
         lines.append("  " + "; ".join(sources))
+        lines.append(f"  samples per phase: {counts}")
     return "\n".join(lines)
 
 

@@ -17,7 +17,6 @@ objects are built only for the (short) lists of changes.
 
 from __future__ import annotations
 
-import logging
 from typing import Iterable, Mapping
 
 import numpy as np
@@ -37,8 +36,6 @@ from flightlog.log import (
     SourceInfo,
     TextMessage,
 )
-
-logger = logging.getLogger(__name__)
 
 MAV_AUTOPILOT_INVALID = 8
 MAV_MODE_FLAG_SAFETY_ARMED = 128

@@ -65,7 +65,7 @@ def export_frames(log: FlightLog, directory: str | Path, fmt: str = "csv",
     names = sorted(log.messages) if messages is None else list(messages)
     missing = [n for n in names if n not in log.messages]
     if missing:
-        raise MissingMessageError(missing, log.messages.keys(), what=f"{log.source.path}: export")
+        raise MissingMessageError(missing, log.formats.keys() or log.messages.keys(), what=f"{log.source.path}: export")
     if fmt == "parquet":
         try:
             import pyarrow  # noqa: F401

@@ -287,9 +287,15 @@ class FlightLog:
         return hi - lo
 
     def armed_intervals(self) -> list[tuple[float, float]]:
-        """Arm -> disarm intervals in seconds since boot (an open flight ends at log end)."""
+        """Arm -> disarm intervals in seconds since boot.
+
+        A flight still armed at the end of the log ends at the log's last record; a disarm
+        with no arm before it (the log began while armed) starts at the log's first record.
+        """
         intervals: list[tuple[float, float]] = []
         start: float | None = None
+        if self.arming and not self.arming[0].armed:
+            start = self.time_range_s[0]
         for change in self.arming:
             if change.armed and start is None:
                 start = change.time_s

@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass, field
 from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
-from scipy.signal import lfilter
+from numba import njit
 
 from flightlog.errors import UsageError
 from replay.plant import E_FORCE, E_SIZE, E_THRUST_SCALE, E_TORQUE, E_WIND
@@ -103,13 +103,22 @@ class Disturbance(Protocol):
     def describe(self) -> dict: ...
 
 
+@njit(cache=True)
+def _ar1_inplace(values, a):
+    """values[k] += a * values[k - 1] along axis 0 (a first-order recursive filter)."""
+    for k in range(1, values.shape[0]):
+        for j in range(values.shape[1]):
+            values[k, j] += a * values[k - 1, j]
+
+
 def ou_process(n: int, dt_s: float, correlation_time_s: float, rng: np.random.Generator,
                size: int = 1) -> np.ndarray:
     """Unit-variance Ornstein-Uhlenbeck samples (n, size), stationary from the first sample."""
     a = math.exp(-dt_s / max(correlation_time_s, 1e-9))
-    noise = rng.standard_normal((n, size)) * math.sqrt(1.0 - a * a)
-    noise[0] = rng.standard_normal(size)
-    return lfilter([1.0], [1.0, -a], noise, axis=0)
+    noise = rng.standard_normal((n, size))
+    noise[1:] *= math.sqrt(1.0 - a * a)
+    _ar1_inplace(noise, a)
+    return noise
 
 
 def _dt(time_s: np.ndarray) -> float:

@@ -40,6 +40,7 @@ WORK_HEIGHT_M = 9.0
 CLIMB_DURATION_S = 25.0
 PULL_UP_DURATION_S = 6.0
 LAND_BELOW_GROUND_M = 0.3
+TOUCHDOWN_APPROACH_M = 0.1
 MIN_DURATION_S = 180.0
 
 
@@ -239,14 +240,18 @@ def _timeline(duration_s: float) -> dict[str, float]:
 
 
 def _takeoff_plan(t: dict[str, float], s0: float = 0.0) -> list[tuple]:
+    # until the climb the target sits below the ground, so the motors idle on the ground
     return [
-        (t["climb"], t["climb"] + CLIMB_DURATION_S, s0, s0, 0.0, CLIMB_HEIGHT_M),
+        (0.0, 0.0, s0, s0, -LAND_BELOW_GROUND_M, -LAND_BELOW_GROUND_M),
+        (t["climb"], t["climb"] + CLIMB_DURATION_S, s0, s0, -LAND_BELOW_GROUND_M, CLIMB_HEIGHT_M),
         (t["pull"], t["pull"] + PULL_UP_DURATION_S, s0, s0, CLIMB_HEIGHT_M, WORK_HEIGHT_M),
     ]
 
 
 def _landing_plan(t: dict[str, float], s0: float = 0.0) -> list[tuple]:
-    return [(t["land"] + 2.0, t["ground"], s0, s0, WORK_HEIGHT_M, -LAND_BELOW_GROUND_M)]
+    # a gradual descent to just above the ground, then the target sinks below it for touchdown
+    return [(t["land"] + 2.0, t["ground"] - 3.0, s0, s0, WORK_HEIGHT_M, TOUCHDOWN_APPROACH_M),
+            (t["ground"] - 3.0, t["ground"], s0, s0, TOUCHDOWN_APPROACH_M, -LAND_BELOW_GROUND_M)]
 
 
 def penstock(duration_s: float = 1500.0, *, vehicle: VehicleParams | None = None,

@@ -13,7 +13,6 @@ touchdown times. ``replay.frames`` turns it into ArduPilot-shaped log frames.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -29,11 +28,15 @@ from replay.controllers.hybrid_abs import hybrid_step
 from replay.disturbances import DisturbanceContext, DisturbanceSet, DisturbanceSeries
 from replay.mixer import mix
 from replay.plant import (
-    E_SIZE, S_SIZE, S_VN, PlantOptions, ground_contact, pack_plant, rk4_step,
+    P_GROUND_D, S_PD, S_SIZE, S_VN, PlantOptions, ground_contact, pack_plant, rk4_step,
 )
 from replay.vehicle import MAX_MOTORS, VehicleParams
 
 DEFAULT_DT_S = 1.0 / 400.0
+#: the vehicle counts as airborne (liftoff) once this far above the ground, m
+LIFTOFF_HEIGHT_M = 0.05
+#: disturbances are sampled at this rate and held between samples, Hz
+DISTURBANCE_RATE_HZ = 100.0
 
 # record layout
 REC_T = 0
@@ -153,10 +156,11 @@ def _controller_step(kind, gains, mem, meas, ref, dt, out):
 
 
 @njit(cache=True)
-def run_loop(kind, gains, mem, plant, x0, time_s, refs, exts, armed, dt, record_every, rec, events):
+def run_loop(kind, gains, mem, plant, x0, time_s, refs, exts, ext_every, armed, dt, record_every, rec, events):
     """The whole closed loop over ``len(time_s)`` steps (see module docstring).
 
-    ``events`` (length 2) receives the step index of liftoff and of touchdown (-1 if none).
+    ``exts`` holds one exogenous row per ``ext_every`` steps (held in between). ``events``
+    (length 2) receives the step index of liftoff and of touchdown (-1 if none).
     """
     n = time_s.shape[0]
     x = x0.copy()
@@ -206,11 +210,12 @@ def run_loop(kind, gains, mem, plant, x0, time_s, refs, exts, armed, dt, record_
             j += 1
         for i in range(3):
             v_prev[i] = x[S_VN + i]
-        rk4_step(x, wcmd, exts[k], plant, dt, scratch)
-        contact = ground_contact(x, exts[k], plant, scratch[5])
+        ext = exts[k // ext_every]
+        rk4_step(x, wcmd, ext, plant, dt, scratch)
+        contact = ground_contact(x, ext, plant, scratch[5])
         for i in range(3):
             acc[i] = (x[S_VN + i] - v_prev[i]) / dt
-        if is_armed and contact == 0.0 and not airborne:
+        if is_armed and contact == 0.0 and not airborne and x[S_PD] < plant[P_GROUND_D] - LIFTOFF_HEIGHT_M:
             airborne = True
             if events[0] < 0:
                 events[0] = k + 1
@@ -221,27 +226,34 @@ def run_loop(kind, gains, mem, plant, x0, time_s, refs, exts, armed, dt, record_
     return x
 
 
-def _prepare(vehicle, reference, disturbances, rng, plant_options):
+def _ext_every(reference: Reference, disturbance_rate_hz: float) -> int:
+    return max(1, int(round(1.0 / (disturbance_rate_hz * reference.dt_s))))
+
+
+def _prepare(vehicle, reference, disturbances, rng, plant_options, ext_every=1):
     disturbances = disturbances or DisturbanceSet(())
     flags = disturbances.plant_flags
     options = plant_options or PlantOptions()
     if "ground_effect" in flags and not options.ground_effect:
         options = PlantOptions(ground=options.ground, ground_down_m=options.ground_down_m, ground_effect=True)
-    heights = -reference.values[:, 2]
-    context = DisturbanceContext(path_tangent_ned=reference.path_tangent_ned, height_m=heights)
+    rows = slice(None, None, ext_every)
+    heights = -reference.values[rows, 2]
+    tangent = None if reference.path_tangent_ned is None else reference.path_tangent_ned[rows]
+    context = DisturbanceContext(path_tangent_ned=tangent, height_m=heights)
+    times = reference.time_s[rows]
     if disturbances.members:
         if rng is None:
             raise ValueError("disturbances need a seeded numpy.random.Generator (rng=...)")
-        series = disturbances.sample(reference.time_s, rng, context)
+        series = disturbances.sample(times, rng, context)
     else:
-        series = DisturbanceSeries.zeros(len(reference.time_s))
+        series = DisturbanceSeries.zeros(len(times))
     return pack_plant(vehicle, options), np.ascontiguousarray(series.packed()), options
 
 
 def simulate(controller: Controller, vehicle: VehicleParams, reference: Reference, *,
              x0: np.ndarray, disturbances: DisturbanceSet | None = None,
              rng: np.random.Generator | None = None, plant_options: PlantOptions | None = None,
-             record_every: int = 1) -> SimulationResult:
+             record_every: int = 1, disturbance_rate_hz: float = DISTURBANCE_RATE_HZ) -> SimulationResult:
     """Run the closed loop in the compiled kernel.
 
     Parameters
@@ -262,8 +274,11 @@ def simulate(controller: Controller, vehicle: VehicleParams, reference: Referenc
         Ground and ground effect (ground effect is switched on by a GroundEffect disturbance).
     record_every : int
         Keep one sample every this many steps.
+    disturbance_rate_hz : float
+        Disturbances are sampled at this rate and held between samples (Hz).
     """
-    plant, ext, options = _prepare(vehicle, reference, disturbances, rng, plant_options)
+    ext_every = _ext_every(reference, disturbance_rate_hz)
+    plant, ext, options = _prepare(vehicle, reference, disturbances, rng, plant_options, ext_every)
     n = len(reference.time_s)
     m = (n + record_every - 1) // record_every
     rec = np.zeros((m, REC_SIZE))
@@ -271,7 +286,8 @@ def simulate(controller: Controller, vehicle: VehicleParams, reference: Referenc
     mem = np.zeros(MEM_SIZE)
     run_loop(int(controller.kernel_id), np.ascontiguousarray(controller.packed_gains()), mem, plant,
              np.asarray(x0, dtype=np.float64), np.ascontiguousarray(reference.time_s, dtype=np.float64),
-             np.ascontiguousarray(reference.values), ext, np.ascontiguousarray(reference.armed, dtype=np.bool_),
+             np.ascontiguousarray(reference.values), ext, ext_every,
+             np.ascontiguousarray(reference.armed, dtype=np.bool_),
              reference.dt_s, int(record_every), rec, events)
     return _result(rec, events, reference, controller, vehicle, record_every, options, disturbances)
 
@@ -290,9 +306,10 @@ def _result(rec, events, reference, controller, vehicle, record_every, options, 
 def simulate_python(controller: Controller, vehicle: VehicleParams, reference: Reference, *,
                     x0: np.ndarray, disturbances: DisturbanceSet | None = None,
                     rng: np.random.Generator | None = None, plant_options: PlantOptions | None = None,
-                    record_every: int = 1) -> SimulationResult:
+                    record_every: int = 1, disturbance_rate_hz: float = DISTURBANCE_RATE_HZ) -> SimulationResult:
     """The same loop as :func:`simulate`, stepped from Python through ``controller.step``."""
-    plant, ext, options = _prepare(vehicle, reference, disturbances, rng, plant_options)
+    ext_every = _ext_every(reference, disturbance_rate_hz)
+    plant, ext, options = _prepare(vehicle, reference, disturbances, rng, plant_options, ext_every)
     n = len(reference.time_s)
     dt = reference.dt_s
     m = (n + record_every - 1) // record_every
@@ -334,10 +351,10 @@ def simulate_python(controller: Controller, vehicle: VehicleParams, reference: R
             row[REC_ARMED] = 1.0 if is_armed else 0.0
             j += 1
         v_prev = x[S_VN:S_VN + 3].copy()
-        rk4_step(x, wcmd, ext[k], plant, dt, scratch)
-        contact = ground_contact(x, ext[k], plant, scratch[5])
+        rk4_step(x, wcmd, ext[k // ext_every], plant, dt, scratch)
+        contact = ground_contact(x, ext[k // ext_every], plant, scratch[5])
         acc = (x[S_VN:S_VN + 3] - v_prev) / dt
-        if is_armed and contact == 0.0 and not airborne:
+        if is_armed and contact == 0.0 and not airborne and x[S_PD] < plant[P_GROUND_D] - LIFTOFF_HEIGHT_M:
             airborne = True
             if events[0] < 0:
                 events[0] = k + 1

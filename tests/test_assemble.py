@@ -240,3 +240,13 @@ def test_assemble_is_fast_on_a_big_log():
     per_call_ms = (time.perf_counter() - start) / 5 * 1e3
     assert per_call_ms < 50, f"assemble took {per_call_ms:.1f} ms"
     assert len(log.arming) == 16 and log.arming[0].armed
+
+
+def test_tlog_statustext_chunks_are_joined():
+    frames = _tlog_frames()
+    frames["STATUSTEXT"] = _df([1.0, 1.0, 2.0], severity=np.array([6, 6, 6], dtype=np.uint8),
+                               text=pd.Series(["A" * 50, "tail", "short"], dtype="str"),
+                               id=np.array([7, 7, 0], dtype=np.uint16),
+                               sysid=np.array([1, 1, 1], dtype=np.uint8), compid=np.array([1, 1, 1], dtype=np.uint8))
+    log = assemble(ParsedLog(frames, {}, [], "tlog"), SourceInfo("x.tlog", "tlog", 0))
+    assert [t.text for t in log.texts] == ["A" * 50 + "tail", "short"]

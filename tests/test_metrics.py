@@ -195,3 +195,61 @@ def test_excluded_clipped_to_window_in_json_shape():
     d = window_metrics(pair, 15, 30).to_dict()
     assert d["excluded"] == [[15.0, 20.0]]
     assert d["n"] == 100
+
+
+# --------------------------------------------------------------------------- typed API
+
+
+def _flight_log(vehicle="copter"):
+    from flightlog.log import ArmingChange
+
+    t = np.arange(0, 120, 0.1).round(6)
+    h = np.interp(t, [0, 15, 25, 85, 105, 120], [0, 0, 10, 10, 0, 0])
+    ctun = pd.DataFrame({"TimeUS": (t * 1e6).astype(np.int64), "DAlt": h + 0.25, "Alt": h, "time_s": t})
+    att = _att(t, np.full(t.size, 1.5), np.full(t.size, 1.0))
+    events = (Event(15.0, 28, "NOT_LANDED"), Event(106.0, 18, "LAND_COMPLETE"))
+    arming = (ArmingChange(10.0, True, "ARM"), ArmingChange(110.0, False, "ARM"))
+    return FlightLog(messages={"CTUN": ctun, "ATT": att}, formats={}, source=SourceInfo("synthetic.bin", "dataflash", 0),
+                     modes=(ModeChange(1.0, 2, "ALT_HOLD"),), events=events, arming=arming, vehicle=vehicle)
+
+
+def test_evaluate_typed_api_and_frame():
+    from evaluation import evaluate
+
+    result = evaluate(_flight_log())
+    assert len(result.flights) == 1
+    fe = result.flights[0]
+    assert [p.phase.name for p in fe.phases] == ["takeoff", "flight", "land"]
+    flight_alt = fe.phase("flight").axis("alt")
+    assert flight_alt.stats.mean_abs_error == pytest.approx(0.25)
+    assert flight_alt.stats.percent_of_mean_actual == pytest.approx(2.5)
+    frame = result.to_frame()
+    assert len(frame) == 3 * len(result.pairs)
+    assert set(frame.columns) >= {"flight", "phase", "axis", "mean_abs_error", "std_error", "percent_of_mean_actual",
+                                  "n", "coverage", "excluded_s"}
+    series = result.pair("roll").to_frame()
+    assert list(series.columns) == ["time_s", "desired", "actual", "error", "valid"]
+    assert series["error"].to_numpy() == pytest.approx(0.5)
+    assert {r.axis for r in fe.responses} == set(result.pairs)
+    # The phases partition the flight's evaluated window and every sample is in exactly one phase.
+    n_total = sum(pe.axis("roll").n for pe in fe.phases)
+    first, last = fe.phases[0].phase.start_s, fe.phases[-1].phase.end_s
+    assert n_total == int(((series.time_s >= first) & (series.time_s < last)).sum())
+
+
+def test_evaluate_with_overrides_and_missing_pairs():
+    from evaluation import evaluate
+    from flightlog.errors import MissingMessageError, UsageError
+
+    result = evaluate(_flight_log(), overrides="flight=30:80")
+    assert result.phases_overridden and len(result.flights) == 1
+    (pe,) = result.flights[0].phases
+    assert pe.phase.source == "override" and pe.axis("roll").n == 500
+    with pytest.raises(UsageError):
+        evaluate(_flight_log(), overrides="flight=80:30")
+    bare = FlightLog(messages={"GPS": pd.DataFrame({"Alt": [1.0], "time_s": [0.0]})}, formats={},
+                     source=SourceInfo("bare.bin", "dataflash", 0))
+    with pytest.raises(MissingMessageError, match="ATT.DesRoll vs ATT.Roll") as info:
+        evaluate(bare)
+    assert info.value.available == ["GPS"]
+    assert isinstance(info.value, KeyError)

@@ -250,6 +250,9 @@ REAL_PHASES = {
     "peterbarker__1.BIN": [(55.4, 68.8, 201.0, 211.4), (351.2, 356.7, 361.2, 376.0), (410.9, 416.9, 421.5, 425.6),
                            (447.8, 457.3, 468.6, 477.1), (533.9, 575.2, 592.6, 605.4), (624.3, 638.4, 641.0, 655.3),
                            (757.4, 776.6, 833.5, 846.3), (870.0, 900.6, 900.6, 902.8)],
+    "phoenix__mission1_2018-09-17_16-44-06.tlog": [(80.0, 87.1, 124.0, 136.0), (219.0, 230.4, 250.9, 282.5),
+                                                   (326.0, 338.7, 359.7, 393.7), (433.7, 445.8, 466.3, 506.0),
+                                                   (555.3, 567.3, 588.0, 622.3)],
     "fdeedat__00000008.BIN": [],  # armed and NOT_LANDED, but it never rose more than 0.6 m
     "fdeedat__00000010.BIN": [],
 }
@@ -273,7 +276,7 @@ def test_real_log_phases(name):
 
 @pytest.mark.parametrize("name", ["erlerobot__pxf_plane_2014-12-05_E.BIN", "erlerobot__pxf_rover_2014-08-25_61.BIN",
                                   "amc__backend_log_80k_truncated.bin", "gridlines__kresge_01.tlog",
-                                  "phoenix__mission1_2018-09-17_16-44-06.tlog", "andy8901__log_11_2026-6-3-09-17-42.bin"])
+                                  "andy8901__log_11_2026-6-3-09-17-42.bin"])
 def test_real_log_other_vehicles_do_not_crash(name):
     path = REAL_LOGS / name
     if not path.exists():

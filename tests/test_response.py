@@ -116,3 +116,21 @@ def test_yaw_step_across_north():
     assert len(resp.steps) == 1
     assert resp.steps[0].amplitude == pytest.approx(20.0)
     assert resp.steps[0].rise_time_s == pytest.approx(tau * math.log(9), abs=0.02)
+
+
+def test_vectorised_welch_equals_scipy_csd():
+    from evaluation.response import _segment_spectra
+
+    fs, nper = 50.0, 128
+    rng = np.random.default_rng(11)
+    d = rng.normal(size=2000)
+    a = sps.lfilter([0.3], [1, -0.7], d) + 0.1 * rng.normal(size=2000)
+    pdd, pda, paa, f, k = _segment_spectra(d, a, nper, fs)
+    f_ref, pdd_ref = sps.welch(d, fs=fs, nperseg=nper, detrend="constant")
+    _, pda_ref = sps.csd(d, a, fs=fs, nperseg=nper, detrend="constant")
+    _, paa_ref = sps.welch(a, fs=fs, nperseg=nper, detrend="constant")
+    assert k == 1 + (2000 - nper) // (nper // 2)
+    np.testing.assert_allclose(f, f_ref)
+    np.testing.assert_allclose(pdd / k, pdd_ref, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(pda / k, pda_ref, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(paa / k, paa_ref, rtol=1e-10, atol=1e-14)

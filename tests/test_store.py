@@ -151,3 +151,17 @@ def test_two_processes_writing_at_once_lose_nothing(tmp_path):
         assert counts["runs"] == counts["logs"]
         assert counts["metrics"] == counts["logs"] * 4
         assert store.integrity_problems() == []
+
+
+def test_a_failed_replay_run_keeps_the_recorded_metrics(tmp_path):
+    partial = result("d" * 64)
+    partial = LogResult(**{**partial.__dict__,
+                           "run_failures": (("hybrid", "RuntimeError", "/logs/d.bin: hybrid replay failed: boom"),)})
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        store.write_result(partial)
+        assert store.stored_runs("d" * 64, TOOL) == {"recorded"}
+        failures = store.failures()
+        assert failures[["run", "error"]].values.tolist() == [["hybrid", "/logs/d.bin: hybrid replay failed: boom"]]
+        store.write_result(result("d" * 64, runs=("hybrid",)))  # the retry succeeds
+        assert store.stored_runs("d" * 64, TOOL) == {"recorded", "hybrid"}
+        assert store.failures().empty

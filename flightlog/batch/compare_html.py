@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from flightlog.batch.comparison import MAX_PARAM_ROWS, _gains_first, cells_of
+from flightlog.batch.comparison import MAX_PARAM_ROWS, _gains_first, _p, cells_of
 
 PAGE = "compare.html"
 #: box-plot geometry in SVG user units
@@ -92,7 +92,8 @@ def build_context(document: dict, *, title: str = "Controller comparison") -> di
                 continue
             rows.append({"key": g["key"], "colour": colours[g["key"]], "metric": m})
             t = tests.get((g["key"], phase, axis, quantity))
-            table.append({"key": g["key"], "baseline": g["baseline"], "metric": m, "test": t})
+            table.append({"key": g["key"], "baseline": g["baseline"], "metric": m, "test": t,
+                          "p_text": _p(t["p_value"]) if t else "\u2014", "p_adj_text": _p(t["p_adjusted"]) if t else "\u2014"})
         cells.append({"id": f"cell-{len(cells)}", "phase": phase, "axis": axis, "quantity": quantity, "unit": unit,
                       "plot": box_plot(rows), "rows": table})
     keys = [g["key"] for g in document["groups"]]
@@ -106,7 +107,7 @@ def build_context(document: dict, *, title: str = "Controller comparison") -> di
         "baseline": document["baseline"],
         "groups": [dict(g, colour=colours[g["key"]]) for g in document["groups"]],
         "cells": cells,
-        "significant": document.get("significant", []),
+        "significant": [dict(t, p_adj_text=_p(t["p_adjusted"])) for t in document.get("significant", [])],
         "param_keys": keys,
         "param_rows": [{"name": d["name"], "per_group": [d["values"].get(k) for k in keys]} for d in diffs[:MAX_PARAM_ROWS]],
         "param_more": max(len(diffs) - MAX_PARAM_ROWS, 0),

@@ -49,7 +49,8 @@ def _empty_document(by: str, statistic: str, store: ResultStore, failures: list)
 
 
 def _failures(records: list[dict]) -> list[dict]:
-    return [{"path": f["path"], "error_type": f["error_type"], "error": f["error"]} for f in records]
+    return [{"path": f["path"], "run": f.get("run") or None, "error_type": f["error_type"], "error": f["error"]}
+            for f in records]
 
 
 def comparison_document(comparison: Comparison, *, by: str, logs: dict[str, list[dict]],

@@ -53,6 +53,8 @@ class LogResult:
     runs: tuple[RunResult, ...]
     issues: tuple[Mapping[str, Any], ...] = ()
     elapsed_s: float = 0.0
+    #: runs that could not be computed although the log was read: (run, error_type, error)
+    run_failures: tuple[tuple[str, str, str], ...] = ()
 
     @property
     def ok(self) -> bool:

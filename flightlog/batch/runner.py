@@ -134,6 +134,7 @@ def run_batch(
         nonlocal done
         if isinstance(outcome, LogResult):
             store.write_result(outcome)
+            failures.extend((outcome.task.path, error) for _, _, error in outcome.run_failures)
         else:
             store.write_failure(outcome)
             failures.append((outcome.task.path, outcome.error))
@@ -143,17 +144,7 @@ def run_batch(
 
     for failure in early_failures:
         record(failure)
-    if scheduler:
-        workers = f"dask {scheduler}"
-        _run_dask(tasks, scheduler, record)
-    elif jobs == 0:
-        workers = "in-process"
-        for task in tasks:
-            record(evaluate_log(task))
-    else:
-        n = jobs or os.cpu_count() or 1
-        workers = f"{n} process{'es' if n != 1 else ''}"
-        _run_pool(tasks, n, record)
+    workers = evaluate_tasks(tasks, record, jobs=jobs, scheduler=scheduler)
     return BatchSummary(
         evaluated=len(tasks),
         skipped=skipped,
@@ -165,12 +156,39 @@ def run_batch(
     )
 
 
+def evaluate_tasks(tasks: Sequence[LogTask], record: Callable[[LogResult | LogFailure], None], *,
+                   jobs: int | None = None, scheduler: str | None = None) -> str:
+    """Evaluate ``tasks`` and hand each outcome to ``record`` (in this process) as it arrives.
+
+    Big files are sent first so the last worker is not left alone with the largest log.
+    Returns a description of the workers used.
+    """
+    ordered = sorted(tasks, key=_size, reverse=True)
+    if scheduler:
+        _run_dask(ordered, scheduler, record)
+        return f"dask {scheduler}"
+    if jobs == 0:
+        for task in ordered:
+            record(evaluate_log(task))
+        return "in-process"
+    n = jobs or os.cpu_count() or 1
+    _run_pool(ordered, n, record)
+    return f"{n} process{'es' if n != 1 else ''}"
+
+
+def _size(task: LogTask) -> int:
+    try:
+        return os.path.getsize(task.path)
+    except OSError:
+        return 0
+
+
 def _lost(task: LogTask, exc: BaseException) -> LogFailure:
     """A log whose worker died (or was lost) before returning anything."""
     return LogFailure(task, type(exc).__name__, f"{task.path}: worker lost while evaluating ({exc})")
 
 
-def _run_pool(tasks: list[LogTask], jobs: int, record: Callable[[LogResult | LogFailure], None]) -> None:
+def _run_pool(tasks: Sequence[LogTask], jobs: int, record: Callable[[LogResult | LogFailure], None]) -> None:
     if not tasks:
         return
     with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
@@ -185,14 +203,14 @@ def _run_pool(tasks: list[LogTask], jobs: int, record: Callable[[LogResult | Log
             raise
 
 
-def _run_dask(tasks: list[LogTask], address: str, record: Callable[[LogResult | LogFailure], None]) -> None:
+def _run_dask(tasks: Sequence[LogTask], address: str, record: Callable[[LogResult | LogFailure], None]) -> None:
     from distributed import Client
     from distributed import as_completed as dask_completed
 
     if not tasks:
         return
     with Client(address, set_as_default=False) as client:
-        futures = client.map(evaluate_log, tasks, pure=False)
+        futures = client.map(evaluate_log, list(tasks), pure=False)
         by_key = {future.key: task for future, task in zip(futures, tasks)}
         try:
             for future in dask_completed(futures, loop=client.loop):

@@ -12,8 +12,9 @@ Tables (schema version 1)::
             phase_end_s, phase_source, axis, quantity, unit, desired, actual, scale, n,
             coverage, excluded, mean_abs_error, std_error, percent_of_mean_actual, bias,
             rmse, max_abs_error, p95_abs_error)
-    failures(id, path, sha256, tool_version, label, error_type, error, detail, failed_at)
-                                                  UNIQUE(path, tool_version)
+    failures(id, path, run, sha256, tool_version, label, error_type, error, detail, failed_at)
+                                                  UNIQUE(path, tool_version, run); run is ''
+                                                  when the whole log failed, else the run name
     metric_rows                                   view: metrics joined with run and log
 
 The database runs in WAL mode with a busy timeout, so several processes can write to it at
@@ -127,6 +128,7 @@ CREATE INDEX metrics_run ON metrics(run_id);
 CREATE TABLE failures (
     id INTEGER PRIMARY KEY,
     path TEXT NOT NULL,
+    run TEXT NOT NULL DEFAULT '',
     sha256 TEXT,
     tool_version TEXT NOT NULL,
     label TEXT,
@@ -134,7 +136,7 @@ CREATE TABLE failures (
     error TEXT NOT NULL,
     detail TEXT,
     failed_at TEXT NOT NULL,
-    UNIQUE (path, tool_version)
+    UNIQUE (path, tool_version, run)
 );
 CREATE VIEW metric_rows AS
     SELECT l.id AS log_id, l.sha256, l.path, l.name AS log_name, l.directory, l.format,
@@ -296,8 +298,14 @@ class ResultStore:
             for run in result.runs:
                 if run.name not in have:
                     self._insert_run(con, log_id, run)
-            con.execute("DELETE FROM failures WHERE tool_version = ? AND (path = ? OR sha256 = ?)",
+            stored = {r[0] for r in con.execute("SELECT name FROM runs WHERE log_id = ?", (log_id,))}
+            con.execute("DELETE FROM failures WHERE tool_version = ? AND (path = ? OR sha256 = ?) AND run = ''",
                         (task.tool_version, str(path), task.sha256))
+            for name in stored:
+                con.execute("DELETE FROM failures WHERE tool_version = ? AND (path = ? OR sha256 = ?) AND run = ?",
+                            (task.tool_version, str(path), task.sha256, name))
+            for run, error_type, error in result.run_failures:
+                self._upsert_failure(con, LogFailure(task, error_type, error), run)
         return log_id
 
     @staticmethod
@@ -318,16 +326,20 @@ class ResultStore:
 
     def write_failure(self, failure: LogFailure) -> None:
         """Record (or replace) the failure of one path for this tool version."""
-        task = failure.task
         with self._transaction() as con:
-            con.execute(
-                "INSERT INTO failures (path, sha256, tool_version, label, error_type, error, detail, failed_at) "
-                "VALUES (?,?,?,?,?,?,?,?) ON CONFLICT (path, tool_version) DO UPDATE SET "
-                "sha256 = excluded.sha256, label = excluded.label, error_type = excluded.error_type, "
-                "error = excluded.error, detail = excluded.detail, failed_at = excluded.failed_at",
-                (task.path, task.sha256 or None, task.tool_version, task.label, failure.error_type,
-                 failure.error, failure.detail, _now()),
-            )
+            self._upsert_failure(con, failure, "")
+
+    @staticmethod
+    def _upsert_failure(con: sqlite3.Connection, failure: LogFailure, run: str) -> None:
+        task = failure.task
+        con.execute(
+            "INSERT INTO failures (path, run, sha256, tool_version, label, error_type, error, detail, failed_at) "
+            "VALUES (?,?,?,?,?,?,?,?,?) ON CONFLICT (path, tool_version, run) DO UPDATE SET "
+            "sha256 = excluded.sha256, label = excluded.label, error_type = excluded.error_type, "
+            "error = excluded.error, detail = excluded.detail, failed_at = excluded.failed_at",
+            (task.path, run, task.sha256 or None, task.tool_version, task.label, failure.error_type,
+             failure.error, failure.detail, _now()),
+        )
 
     # ------------------------------------------------------------------ reads
     def counts(self) -> dict[str, int]:
@@ -342,8 +354,8 @@ class ResultStore:
         return pd.read_sql_query("SELECT * FROM logs ORDER BY path, id", self._con)
 
     def failures(self) -> pd.DataFrame:
-        """One row per failed path: path, error_type, error, detail, failed_at."""
-        return pd.read_sql_query("SELECT * FROM failures ORDER BY path", self._con)
+        """One row per failure: path, run ('' = the whole log), error_type, error, detail, failed_at."""
+        return pd.read_sql_query("SELECT * FROM failures ORDER BY path, run", self._con)
 
     def runs(self) -> pd.DataFrame:
         """One row per stored run (without its document)."""

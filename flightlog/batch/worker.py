@@ -44,8 +44,14 @@ def _evaluate(task: LogTask, start: float) -> LogResult:
     if RECORDED in task.runs:
         runs.append(RunResult(RECORDED, _flights_only(_metrics_document(log)), gains=gains))
     replays = tuple(name for name in task.runs if name != RECORDED)
+    run_failures: list[tuple[str, str, str]] = []
     if replays:
-        runs.extend(_replay_runs(log, replays))
+        try:
+            runs.extend(_replay_runs(log, replays))
+        except Exception as exc:  # the replay failed, the recorded metrics are kept
+            reason = str(exc) or type(exc).__name__
+            run_failures.extend((name, type(exc).__name__, f"{task.path}: {name} replay failed: {reason}")
+                                for name in replays)
     firmware = log.firmware
     return LogResult(
         task=task,
@@ -60,6 +66,7 @@ def _evaluate(task: LogTask, start: float) -> LogResult:
         runs=tuple(runs),
         issues=tuple(issue.to_dict() for issue in log.issues),
         elapsed_s=time.perf_counter() - start,
+        run_failures=tuple(run_failures),
     )
 
 

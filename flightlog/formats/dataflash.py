@@ -269,7 +269,7 @@ def _time_columns(d: Definition) -> set[str]:
 
 
 def _decode(buf, rec_off, groups, wanted, n_records, issues):
-    # plan: every (name, definition) group gets its runs in one scatter buffer
+    # plan: every field of every (name, definition) group gets a run in one scatter buffer
     plans: list[tuple[str, Definition, np.ndarray, Layout, bool]] = []
     base = 0
     for msg_name, parts in groups.items():
@@ -280,19 +280,7 @@ def _decode(buf, rec_off, groups, wanted, n_records, issues):
                 continue
             base += layout.total
             plans.append((msg_name, d, idx, layout, full))
-    rec_group = np.full(n_records, -1, dtype=np.int32)
-    group_first = np.zeros(len(plans), dtype=np.int64)
-    group_count = np.zeros(len(plans), dtype=np.int64)
-    for g, (_, _, idx, layout, _) in enumerate(plans):
-        rec_group[idx] = g
-        group_count[g] = len(layout.pairs)
-    if plans:
-        group_first[1:] = np.cumsum(group_count)[:-1]
-    cat = (lambda name: np.concatenate([getattr(p[3], name) for p in plans]) if plans
-           else np.empty(0, dtype=np.int64))
-    data = scatter_fields(buf, rec_off, rec_group, group_first, group_count,
-                          cat("src"), cat("start"), cat("sizes"), base)
-    del rec_group
+    data = _scatter(buf, rec_off, plans, base)
     time_rec = np.full(n_records, np.nan)
     decoded: dict[str, list[tuple[Definition, np.ndarray, dict[str, np.ndarray]]]] = {}
     for msg_name, d, idx, layout, full in plans:
@@ -328,6 +316,24 @@ def _decode(buf, rec_off, groups, wanted, n_records, issues):
         last = max(parts, key=lambda p: int(rec_off[p[1][-1]]))[0]
         formats[msg_name] = MessageFormat(last.name, last.type_id, last.format, tuple(last.columns), last.length)
     return frames, formats
+
+
+#: bytes of file per scatter step (stays in L2 with room for the write streams; measured 2^16..2^20 alike)
+SCATTER_CHUNK = 1 << 18
+
+
+def _scatter(buf, rec_off, plans, total) -> np.ndarray:
+    """One buffer holding every planned column run (see ``df_walk.scatter_fields``)."""
+    if not plans:
+        return np.empty(0, dtype=np.uint8)
+    offsets = np.concatenate([rec_off[p[2]] for p in plans])
+    counts = np.array([len(p[2]) for p in plans], dtype=np.int64)
+    group_start = np.concatenate(([0], np.cumsum(counts)))
+    field_count = np.array([len(p[3].pairs) for p in plans], dtype=np.int64)
+    field_first = np.concatenate(([0], np.cumsum(field_count)[:-1]))
+    cat = lambda name: np.concatenate([getattr(p[3], name) for p in plans]).astype(np.int64)  # noqa: E731
+    return scatter_fields(buf, offsets, group_start, field_first, field_count,
+                          cat("src"), cat("start"), cat("sizes"), total, SCATTER_CHUNK)
 
 
 def _attach_units(frames, formats, groups) -> None:

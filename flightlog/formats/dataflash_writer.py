@@ -35,7 +35,6 @@ from numba import njit
 from flightlog.ardupilot import mode_number
 from flightlog.errors import WriteError
 from flightlog.formats.dfformat import (
-    FMT_FORMAT,
     FMT_TYPE,
     HEAD1,
     HEAD2,
@@ -151,8 +150,11 @@ def _choose_format(name: str, frame: pd.DataFrame, given: Mapping[str, MessageFo
             return _validated(fmt)
     standard = STANDARD_FORMATS.get(name)
     if standard is not None and all(_column_available(frame, c) for c in standard.columns):
+        logger.debug("%s: written with the standard ArduCopter 4.6 layout", name)
         return standard
-    return _validated(_infer_format(name, frame))
+    inferred = _validated(_infer_format(name, frame))
+    logger.debug("%s: layout %r inferred from the dtypes", name, inferred.format)
+    return inferred
 
 
 def _column_available(frame: pd.DataFrame, column: str) -> bool:
@@ -310,7 +312,7 @@ def _encode_values(values: np.ndarray, char: str, name: str, column: str) -> np.
     where = f"{name}.{column}"
     storage = STORAGE[char]
     if char in STRING_CHARS:
-        return _encode_strings(values, storage.itemsize, where, raw_bytes=False)
+        return _encode_strings(values, storage.itemsize, where)
     if char == "a":
         return _encode_arrays(values, where)
     if char in SCALE:
@@ -382,7 +384,8 @@ def _checked_int(ints: np.ndarray, storage: np.dtype, where: str) -> np.ndarray:
     return ints.astype(storage)
 
 
-def _encode_strings(values: np.ndarray, width: int, where: str, raw_bytes: bool) -> np.ndarray:
+def _encode_strings(values: np.ndarray, width: int, where: str) -> np.ndarray:
+    """Strings as UTF-8 (Latin-1 when that fits the field and UTF-8 does not); bytes as they are."""
     encoded: list[bytes] = []
     for value in values:
         if isinstance(value, (bytes, bytearray)):
@@ -498,10 +501,9 @@ def _fmt_records(formats: list[MessageFormat]) -> bytes:
     columns = [",".join(f.columns) for f in formats]
     rec["f0"] = [f.type_id for f in formats]
     rec["f1"] = [f.length for f in formats]
-    rec["f2"] = _encode_strings(np.array([f.name for f in formats], dtype=object), 4, "FMT.Name", False)
-    rec["f3"] = _encode_strings(np.array([f.format for f in formats], dtype=object), 16, "FMT.Format", False)
-    rec["f4"] = _encode_strings(np.array(columns, dtype=object), 64, "FMT.Columns", False)
-    assert FMT_MESSAGE.format == FMT_FORMAT
+    rec["f2"] = _encode_strings(np.array([f.name for f in formats], dtype=object), 4, "FMT.Name")
+    rec["f3"] = _encode_strings(np.array([f.format for f in formats], dtype=object), 16, "FMT.Format")
+    rec["f4"] = _encode_strings(np.array(columns, dtype=object), 64, "FMT.Columns")
     return rec.tobytes()
 
 

@@ -12,9 +12,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
+
+try:  # pandas' own string storage when available
+    import pyarrow as _pa
+except ImportError:  # pragma: no cover - pyarrow is installed with the test extras
+    _pa = None
 
 from flightlog.formats.df_meta import Definition
 from flightlog.formats.dfformat import SCALE, STORAGE, STRING_CHARS
+
+_STR_DTYPE = pd.StringDtype("pyarrow", na_value=np.nan) if _pa is not None else None
 
 
 def field_layout(fmt: str) -> tuple[np.ndarray, np.ndarray]:
@@ -53,24 +61,37 @@ def column_labels(definition: Definition) -> tuple[list[tuple[str, int]], list[s
     return pairs, notes
 
 
-def _decode_strings(raw: np.ndarray) -> np.ndarray:
-    """Object array of str: each distinct byte string decoded once, then mapped back."""
+def _decode_text(value: bytes) -> str:
+    """pymavlink: UTF-8, else ISO-8859-1, of all the bytes; *then* cut at the first NUL."""
+    try:
+        text = value.decode("utf-8")
+    except UnicodeDecodeError:
+        text = value.decode("ISO-8859-1")
+    cut = text.find("\0")
+    return text if cut < 0 else text[:cut]
+
+
+def _decode_strings(raw: np.ndarray):
+    """String column: each distinct byte string decoded once, then mapped back.
+
+    With pyarrow, a pandas ``str`` array made by one arrow ``take`` (pandas would otherwise
+    re-infer every element of an object array); without it, an object array of str.
+    """
     uniq, inverse = np.unique(raw, return_inverse=True)
-    decoded = np.empty(len(uniq), dtype=object)
-    for i, value in enumerate(uniq.tolist()):
-        try:
-            text = value.decode("utf-8")
-        except UnicodeDecodeError:
-            text = value.decode("ISO-8859-1")
-        cut = text.find("\0")
-        decoded[i] = text if cut < 0 else text[:cut]
-    return decoded[inverse.reshape(-1)]
+    decoded = [_decode_text(v) for v in uniq.tolist()]
+    inverse = inverse.reshape(-1)
+    if _pa is not None:
+        taken = _pa.array(decoded, type=_pa.string()).take(_pa.array(inverse))
+        return pd.array(taken, dtype=_STR_DTYPE)
+    table = np.empty(len(decoded), dtype=object)
+    table[:] = decoded
+    return table[inverse]
 
 
 def _raw_bytes(raw2d: np.ndarray) -> np.ndarray:
+    """Object array of the rows' raw bytes (``FILE`` data)."""
     out = np.empty(raw2d.shape[0], dtype=object)
-    for i in range(raw2d.shape[0]):
-        out[i] = raw2d[i].tobytes()
+    out[:] = np.ascontiguousarray(raw2d).view(f"V{raw2d.shape[1]}").ravel().tolist()
     return out
 
 
@@ -140,7 +161,9 @@ def columns_from_buffer(data: np.ndarray, layout: Layout) -> dict[str, np.ndarra
         elif char == "a":
             columns[label] = _int16_arrays(raw.reshape(n, size))
         elif char in SCALE:
-            columns[label] = raw.view(STORAGE[char]).astype(np.float64) / (1 / SCALE[char])
+            # one pass: cast to float64, then divide (exactly pymavlink's value / (1 / scale))
+            columns[label] = np.divide(raw.view(STORAGE[char]), 1 / SCALE[char], dtype=np.float64)
         else:
             columns[label] = raw.view(STORAGE[char])
     return columns
+

@@ -209,47 +209,6 @@ def walk_records(buf, initial_lengths, char_sizes=CHAR_SIZES, validate_after_ski
 
 
 @njit(cache=True)
-def scatter_fields(buf, rec_off, rec_group, group_first, group_count, field_src, field_dst, field_size, total):
-    """Copy the fields of every record, in one sequential pass over the file, into column runs.
-
-    Record ``i`` belongs to group ``rec_group[i]`` (-1: copy nothing); a group's fields are
-    ``group_first[g] : group_first[g] + group_count[g]`` of the field tables. Field ``k`` of the
-    ``r``-th record of its group (``field_size[k]`` bytes at payload offset ``field_src[k]``) is
-    written at ``field_dst[k] + r * field_size[k]`` of the returned buffer, so each field of a
-    group is one contiguous run that a ``.view(dtype)`` turns into its column.
-    Reading records in file order (not type by type) keeps the reads sequential.
-    """
-    out = np.empty(total, dtype=np.uint8)
-    rows = np.zeros(group_first.shape[0], dtype=np.int64)
-    for i in range(rec_off.shape[0]):
-        g = rec_group[i]
-        if g < 0:
-            continue
-        r = rows[g]
-        rows[g] = r + 1
-        payload = rec_off[i] + 3
-        k0 = group_first[g]
-        for k in range(k0, k0 + group_count[g]):
-            src = payload + field_src[k]
-            fs = field_size[k]
-            dst = field_dst[k] + r * fs
-            if fs == 4:
-                out[dst] = buf[src]
-                out[dst + 1] = buf[src + 1]
-                out[dst + 2] = buf[src + 2]
-                out[dst + 3] = buf[src + 3]
-            elif fs == 2:
-                out[dst] = buf[src]
-                out[dst + 1] = buf[src + 1]
-            elif fs == 1:
-                out[dst] = buf[src]
-            else:
-                for j in range(fs):
-                    out[dst + j] = buf[src + j]
-    return out
-
-
-@njit(cache=True)
 def fill_time(time_rec):
     """Forward-fill NaNs in place (file order), then give leading NaNs the first value."""
     n = time_rec.shape[0]
@@ -268,3 +227,79 @@ def fill_time(time_rec):
         for i in range(first):
             time_rec[i] = v
     return first >= 0
+
+
+
+@njit(cache=True)
+def _copy_field(buf, out, offsets, p0, p1, src_add, dst, fs):
+    """Copy one ``fs``-byte field of records ``offsets[p0:p1]`` to consecutive items at ``dst``."""
+    if fs == 4:
+        for p in range(p0, p1):
+            s = offsets[p] + src_add
+            out[dst] = buf[s]
+            out[dst + 1] = buf[s + 1]
+            out[dst + 2] = buf[s + 2]
+            out[dst + 3] = buf[s + 3]
+            dst += 4
+    elif fs == 2:
+        for p in range(p0, p1):
+            s = offsets[p] + src_add
+            out[dst] = buf[s]
+            out[dst + 1] = buf[s + 1]
+            dst += 2
+    elif fs == 1:
+        for p in range(p0, p1):
+            out[dst] = buf[offsets[p] + src_add]
+            dst += 1
+    elif fs == 8:
+        for p in range(p0, p1):
+            s = offsets[p] + src_add
+            for j in range(8):
+                out[dst + j] = buf[s + j]
+            dst += 8
+    else:
+        for p in range(p0, p1):
+            s = offsets[p] + src_add
+            for j in range(fs):
+                out[dst + j] = buf[s + j]
+            dst += fs
+
+
+@njit(cache=True)
+def scatter_fields(buf, offsets, group_start, field_first, field_count, field_src, field_dst, field_size,
+                   total, chunk_bytes):
+    """Copy fields of every record into one buffer of contiguous column runs.
+
+    ``offsets[group_start[g]:group_start[g + 1]]`` are the record offsets of group ``g`` in file
+    order; its fields are ``field_first[g] : field_first[g] + field_count[g]`` of the field
+    tables. Field ``k`` of the ``r``-th record of its group (``field_size[k]`` bytes at payload
+    offset ``field_src[k]``) lands at ``field_dst[k] + r * field_size[k]``, so each field of a
+    group is one contiguous run that ``.view(dtype)`` turns into its column.
+
+    The file is processed in ``chunk_bytes`` pieces: within a piece every group and field is
+    copied in turn, so reads hit the cache and each write stream is sequential (writing all
+    columns record by record would thrash the cache with hundreds of write streams).
+    """
+    out = np.empty(total, dtype=np.uint8)
+    n_groups = group_start.shape[0] - 1
+    ptr = group_start[:-1].copy()
+    rows = np.zeros(n_groups, dtype=np.int64)
+    limit = buf.shape[0] + chunk_bytes
+    chunk_end = chunk_bytes
+    while chunk_end < limit:
+        for g in range(n_groups):
+            p0 = ptr[g]
+            p1 = p0
+            end = group_start[g + 1]
+            while p1 < end and offsets[p1] < chunk_end:
+                p1 += 1
+            if p1 == p0:
+                continue
+            r0 = rows[g]
+            for k in range(field_first[g], field_first[g] + field_count[g]):
+                fs = field_size[k]
+                _copy_field(buf, out, offsets, p0, p1, 3 + field_src[k], field_dst[k] + r0 * fs, fs)
+            rows[g] = r0 + (p1 - p0)
+            ptr[g] = p1
+        chunk_end += chunk_bytes
+    return out

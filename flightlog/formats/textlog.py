@@ -135,14 +135,17 @@ def _convert(values: list[str], char: str, is_file: bool) -> tuple[object, int, 
 
 
 def _time_column(name: str, columns: tuple[str, ...]) -> tuple[str, float] | None:
-    """Which column gives seconds since boot for message ``name`` (and its scale)."""
+    """Which column gives seconds since boot for message ``name``, and its divisor.
+
+    Seconds are ``value / divisor`` (not ``value * 1e-6``) so text and binary logs give the
+    same float64 ``time_s`` for the same stamp."""
     if "TimeUS" in columns:
-        return "TimeUS", 1e-6
+        return "TimeUS", 1e6
     if name.startswith("GPS"):
         # old GPS: TimeMS is GPS time of week, T is ms since boot
-        return ("T", 1e-3) if "T" in columns else None
+        return ("T", 1e3) if "T" in columns else None
     if "TimeMS" in columns:
-        return "TimeMS", 1e-3
+        return "TimeMS", 1e3
     return None
 
 
@@ -438,7 +441,7 @@ def _build_frames(groups, wanted, issues, data, starts, ends, delim):
                     f"{'int' if fmt.format[k] in _INT_CHARS else 'float'}; set to NaN"))
             values_of[label] = values
         if timing is not None:
-            seconds = np.asarray(values_of[timing[0]], dtype=np.float64) * timing[1]
+            seconds = np.asarray(values_of[timing[0]], dtype=np.float64) / timing[1]
             good = np.isfinite(seconds)
             time_lines.append(lines[good])
             time_values.append(seconds[good])

@@ -62,6 +62,7 @@ def _new(height_in: float, nrows: int = 1, ncols: int = 1, sharex: bool = True, 
     for ax in axes.flat:
         ax.grid(True, color="#e3e3e3", linewidth=0.6)
         ax.tick_params(labelsize=8)
+        ax.locator_params(nbins=6)  # fewer ticks: tick artists are most of the drawing time
         for side in ("top", "right"):
             ax.spines[side].set_visible(False)
     return fig, axes
@@ -94,7 +95,7 @@ def timeline(*, t_range: tuple[float, float], modes: Sequence[dict], events: Seq
     ``modes``: ``{name, start_s, end_s}``; ``events``: ``{time_s, name}``; ``phases``:
     ``{name, start_s, end_s}``; ``armed``: ``(start_s, end_s)``; ``height``: ``{t, y, label}``.
     """
-    fig, axes = _new(3.6, 2, 1, top_in=0.15, hgap_in=0.1, gridspec_kw={"height_ratios": [1, 3]})
+    fig, axes = _new(3.9, 2, 1, top_in=0.15, hgap_in=0.1, bottom_in=0.85, gridspec_kw={"height_ratios": [1, 3]})
     band, main = axes[0, 0], axes[1, 0]
     names = list(dict.fromkeys(m["name"] for m in modes))
     colour = {n: MODE_PALETTE[i % len(MODE_PALETTE)] for i, n in enumerate(names)}
@@ -137,7 +138,8 @@ def timeline(*, t_range: tuple[float, float], modes: Sequence[dict], events: Seq
     main.set_xlabel("time since boot (s)", fontsize=8)
     handles, labels = main.get_legend_handles_labels()
     if handles:
-        main.legend(handles, labels, fontsize=7, loc="upper right", ncols=4, framealpha=0.8)
+        main.legend(handles, labels, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncols=6,
+                    frameon=False)
     return _encode(fig, "Timeline: flight modes, arming, events and flight phases")
 
 
@@ -222,7 +224,13 @@ def distributions(panels: Sequence[dict], title: str) -> FigureImage:
                           linewidth=1.4, label=name)
         ax.set_title(f"{p['label']} error ({p['unit']})", fontsize=9)
         ax.set_ylabel("fraction", fontsize=8)
-        ax.legend(fontsize=7)
+    handles = {}
+    for ax in axes.flat:
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, h)
+    if handles:
+        fig.legend(list(handles.values()), list(handles.keys()), fontsize=8, loc="upper right", ncols=len(handles),
+                   frameon=False)
     fig.suptitle(title, fontsize=10)
     return _encode(fig, title)
 

@@ -1,10 +1,154 @@
-"""The replay section: recorded vs simulated overlays, metrics side by side, fidelity."""
+"""The replay section: fidelity, the metrics of recorded and simulated runs side by side, overlays.
+
+Numbers come from the ``flightlog.replay/1`` document (``runs[*].flights`` have the metrics
+document's shape, ``runs[*].fidelity`` the RMSE of simulated vs recorded actual per axis).
+Overlays use the simulated FlightLog-shaped results through the same signal-pair lookup as
+the recorded log (:func:`evaluation.signals.signal_pairs`).
+"""
 
 from __future__ import annotations
 
+import numpy as np
+
+from flightlog.report import figures as fig
+from flightlog.report.decimate import break_gaps, minmax_decimate
+
+#: axes compared (paper axes first); others in the document are listed after these
+COMPARE_AXES = ("x", "y", "z", "alt", "roll", "pitch", "yaw")
+OVERLAY_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+PLOT_BUCKETS = 800
+
+
+def _labels():
+    from flightlog.report.context import AXIS_LABELS
+
+    return AXIS_LABELS
+
+
+def _empty(requested: bool, notes: list[str]) -> dict:
+    return {"requested": requested, "lead": "", "notes": notes, "fidelity": [], "fidelity_axes": [],
+            "comparisons": [], "figures": []}
+
 
 def section(inputs, doc_flights: list[dict], figures: bool) -> dict:
-    requested = bool(inputs.replay_requested)
-    out = {"requested": requested, "lead": "", "notes": list(inputs.notes) if requested else [],
-           "fidelity": [], "fidelity_axes": [], "comparisons": [], "figures": []}
+    """Template data of the replay section (``requested`` False when no replay was asked)."""
+    if not inputs.replay_requested:
+        return _empty(False, [])
+    doc = inputs.replay
+    notes = list(inputs.notes)
+    if not doc or not doc.get("runs"):
+        if not notes:
+            notes.append("the replay produced no runs for this log.")
+        return _empty(True, notes)
+    labels = _labels()
+    runs = doc["runs"]
+    names = [r["name"] for r in runs]
+    out = _empty(True, notes)
+    out["lead"] = (f"Replay mode: {doc.get('mode', 'unknown')}. The logged setpoints were flown again through "
+                   f"{', '.join(n for n in names if n != 'recorded') or 'no controller'} on the simulated vehicle; "
+                   "'recorded' is the real flight.")
+    # fidelity: RMSE of simulated vs recorded actual, per run and axis
+    fid_axes: list[str] = []
+    for r in runs:
+        for axis in (r.get("fidelity") or {}):
+            if axis not in fid_axes:
+                fid_axes.append(axis)
+    fid_axes.sort(key=lambda a: COMPARE_AXES.index(a) if a in COMPARE_AXES else len(COMPARE_AXES))
+    for r in runs:
+        fid = r.get("fidelity") or {}
+        if not fid:
+            continue
+        out["fidelity"].append({"name": r["name"], "cells": [{"value": (fid.get(a) or {}).get("rmse"),
+                                                              "unit": (fid.get(a) or {}).get("unit", "")}
+                                                             for a in fid_axes]})
+    out["fidelity_axes"] = [labels.get(a, a) for a in fid_axes]
+    # metrics side by side, per flight of the recorded run
+    for flight_index in sorted({f["index"] for r in runs for f in r.get("flights", [])}):
+        per_run = {r["name"]: _index(next((f for f in r.get("flights", []) if f["index"] == flight_index), None))
+                   for r in runs}
+        keys: list[tuple[str, str]] = []
+        for idx in per_run.values():
+            for key in idx:
+                if key not in keys:
+                    keys.append(key)
+        axes_order = {a: i for i, a in enumerate(COMPARE_AXES)}
+        keys = [k for k in keys if k[1] in axes_order]
+        phase_order = {"takeoff": 0, "flight": 1, "land": 2}
+        keys.sort(key=lambda k: (phase_order.get(k[0], 9), axes_order[k[1]]))
+        rows = []
+        for phase, axis in keys:
+            values, unit = [], ""
+            for name in names:
+                m = per_run[name].get((phase, axis)) or {}
+                unit = unit or m.get("unit", "")
+                values += [m.get("mean_abs_error"), m.get("rmse")]
+            rows.append({"phase": phase, "axis": labels.get(axis, axis), "unit": unit, "cells": values})
+        if rows:
+            out["comparisons"].append({"title": f"Flight {flight_index}: mean |e| and RMSE, recorded vs simulated",
+                                       "runs": [f"{n} {q}" for n in names for q in ("mean |e|", "RMSE")],
+                                       "rows": rows})
+    if figures:
+        out["figures"] = _figures(inputs, doc_flights, fid_axes, runs, labels)
+    if not out["fidelity"] and not out["comparisons"]:
+        out["notes"].append("the replay document holds no metrics to compare.")
     return out
+
+
+def _index(flight: dict | None) -> dict[tuple[str, str], dict]:
+    if flight is None:
+        return {}
+    return {(ph["name"], m["axis"]): m for ph in flight.get("phases", []) for m in ph.get("metrics", [])}
+
+
+def _series(t: np.ndarray, y: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    if np.isfinite(dt) and dt > 0:
+        t, y = break_gaps(t, y, 5 * dt)
+    return minmax_decimate(t, y, PLOT_BUCKETS)
+
+
+def _figures(inputs, doc_flights: list[dict], fid_axes: list[str], runs: list[dict], labels: dict) -> list[dict]:
+    from evaluation.signals import signal_pairs
+
+    images = []
+    if doc_flights and inputs.replay_logs:
+        flight = max(doc_flights, key=lambda f: f["end_s"] - f["start_s"])
+        lo, hi = flight["start_s"], flight["end_s"]
+        sim_pairs = {name: signal_pairs(sim_log, axes=[a for a in OVERLAY_AXES if a in inputs.pairs])
+                     for name, sim_log in inputs.replay_logs.items()}
+        panels = []
+        for axis in OVERLAY_AXES:
+            rec = inputs.pairs.get(axis)
+            if rec is None:
+                continue
+            m = rec.window(lo, hi)
+            if not m.any():
+                continue
+            td, dd = _series(rec.time_s[m], rec.desired[m], rec.nominal_dt_s)
+            ta, aa = _series(rec.time_s[m], rec.actual[m], rec.nominal_dt_s)
+            sims = []
+            for name, pairs in sim_pairs.items():
+                sp = pairs.get(axis)
+                if sp is None:
+                    continue
+                sm = sp.window(lo, hi)
+                if sm.any():
+                    ts, ys = _series(sp.time_s[sm], sp.actual[sm], sp.nominal_dt_s)
+                    sims.append({"name": f"{name} (simulated)", "t": ts, "y": ys})
+            panels.append({"label": labels.get(axis, axis), "unit": rec.spec.unit, "t_desired": td, "desired": dd,
+                           "t": ta, "actual": aa, "simulated": sims})
+        if panels:
+            phases = [{"name": p["name"], "start_s": p["start_s"], "end_s": p["end_s"]} for p in flight["phases"]]
+            image = fig.tracking(panels, phases, f"Flight {flight['index']}: recorded vs simulated")
+            images.append(_as_dict(image, "Desired (dashed), recorded actual (blue) and each simulated actual."))
+    with_fid = [r for r in runs if r.get("fidelity")]
+    if with_fid and fid_axes:
+        series = {r["name"]: [(r["fidelity"].get(a) or {}).get("rmse") for a in fid_axes] for r in with_fid}
+        image = fig.bars([labels.get(a, a) for a in fid_axes], series, "RMSE (axis unit)",
+                         "Fidelity: simulated vs recorded actual")
+        images.append(_as_dict(image, "RMSE between each simulated and the recorded actual, per axis."))
+    return images
+
+
+def _as_dict(image: fig.FigureImage, caption: str) -> dict:
+    return {"uri": image.uri, "alt": image.alt, "width_px": image.width_px, "height_px": image.height_px,
+            "caption": caption}

@@ -1,0 +1,79 @@
+"""``flightlog simulate --scenario NAME [--seed N] [--duration S] [--controller C] -o OUT.bin``.
+
+Flies a synthetic mission through the replay plant and controller and writes it as a DataFlash
+log, with ``OUT.truth.json`` beside it: the true phases (seconds since boot), the vehicle, the
+disturbances and the seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from flightlog.errors import UsageError
+
+SCENARIO_HELP = ("penstock: inspection mission in a 12.4 m / 64.3 m-elevation penstock (GPS-denied, "
+                 "chimney airflow); outdoor-wind: the paper's force-5 position test in 9 m/s Dryden wind")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    from replay.disturbances import SPEC_HELP
+
+    p = sub.add_parser("simulate", help="fly a synthetic mission and write it as a .bin log with its truth",
+                       description="Fly a scenario mission with the replay plant (RK4, 400 Hz) and a controller, "
+                                   "and write a DataFlash log (ArduCopter 4.x message layouts) plus "
+                                   "OUT.truth.json with the true phases, vehicle, disturbances and seed.")
+    p.add_argument("--scenario", required=True, metavar="NAME", help=SCENARIO_HELP)
+    p.add_argument("--seed", type=int, default=1, help="seed of the disturbance random numbers (default 1)")
+    p.add_argument("--duration", type=float, default=1500.0, metavar="S",
+                   help="mission length from arming to the end of landing, s (default 1500; at least 180)")
+    p.add_argument("--controller", default="hybrid", metavar="NAME",
+                   help="hybrid (adaptive backstepping + PID, default) or cascade-pid (ArduPilot structure)")
+    p.add_argument("--vehicle", metavar="FILE.toml|PRESET",
+                   help="vehicle TOML file or preset name (default penstock-quad)")
+    p.add_argument("--disturbance", metavar="SPEC",
+                   help=f"replace the scenario's disturbances: {SPEC_HELP}")
+    p.add_argument("--rate", type=float, default=10.0, metavar="HZ",
+                   help="log rate of ATT/RATE/PSC*/CTUN/RCOU, Hz (default 10)")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.bin", help="log file to write")
+    p.set_defaults(run=run)
+
+
+def load_vehicle_arg(text: str | None):
+    """A vehicle from ``--vehicle``: a TOML path, a preset name, or None for the default."""
+    from pathlib import Path
+
+    from replay.vehicle import available_presets, load_vehicle, preset
+
+    if text is None:
+        return None
+    if text in available_presets():
+        return preset(text)
+    if not Path(text).exists():
+        raise UsageError(f"--vehicle: {text} is neither a file nor a preset ({', '.join(available_presets())})")
+    return load_vehicle(text)
+
+
+def run(args: argparse.Namespace) -> int:
+    from replay.disturbances import parse_spec
+    from replay.mission import CONTROLLER_NAMES, fly, write_mission
+    from replay.scenarios import scenario
+
+    if args.controller.strip().lower() not in CONTROLLER_NAMES:
+        raise UsageError(f"--controller: unknown controller {args.controller!r}; known: hybrid, cascade-pid")
+    if not args.rate > 0:
+        raise UsageError("--rate must be positive")
+    kwargs = {}
+    vehicle = load_vehicle_arg(args.vehicle)
+    if vehicle is not None:
+        kwargs["vehicle"] = vehicle
+    if args.disturbance is not None:
+        kwargs["disturbances"] = parse_spec(args.disturbance)
+    mission_scenario = scenario(args.scenario, args.duration, **kwargs)
+    mission = fly(mission_scenario, args.controller, seed=args.seed, log_rate_hz=args.rate)
+    bin_path, truth_path, size = write_mission(mission, args.output)
+    phases = ", ".join(f"{p['name']} {p['start_s']:.1f}-{p['end_s']:.1f} s" for p in mission.truth["phases"])
+    print(f"wrote {bin_path} ({size / 1e6:.2f} MB) and {truth_path.name}: {mission_scenario.name}, "
+          f"{mission.controller}, seed {args.seed}; phases {phases or 'none (the vehicle never flew)'}",
+          file=sys.stderr)
+    return 0

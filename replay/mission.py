@@ -1,0 +1,168 @@
+"""Fly a scenario end to end: reference, closed loop, log frames, truth.
+
+:func:`fly` runs a :class:`~replay.scenarios.Scenario` with a named controller and a seed and
+returns a :class:`Mission`: the simulation, its ArduPilot-shaped frames (with PARM, MSG, VER,
+MODE, ARM and EV records), the :class:`~flightlog.log.FlightLog` over them and the truth
+(phases with the boundaries defined as ``evaluation.phases`` defines them, applied to the true
+state). :func:`write_mission` writes the ``.bin`` and the ``.truth.json`` beside it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+import pandas as pd
+
+from flightlog.ardupilot import EV_ARMED, EV_DISARMED, EV_LAND_COMPLETE, EV_NOT_LANDED
+from flightlog.errors import UsageError
+from flightlog.jsonout import json_safe
+from flightlog.log import FlightLog
+from replay.controllers.base import Controller
+from replay.controllers.cascade_pid import CascadeGains, CascadePID
+from replay.controllers.hybrid_abs import HybridABS
+from replay.frames import (
+    FRAME_BANNERS, EventRecord, flight_log, mission_frames, state_frames, vehicle_params_as_parm,
+)
+from replay.plant import S_PD, S_VD, initial_state
+from replay.scenarios import Scenario
+from replay.simulate import DEFAULT_DT_S, Reference, SimulationResult, simulate
+from replay.vehicle import VehicleParams
+
+#: controller names accepted on the command line -> canonical run names
+CONTROLLER_NAMES = {"hybrid": "hybrid", "hybrid-abs": "hybrid", "cascade-pid": "cascade_pid",
+                    "cascade_pid": "cascade_pid", "cascade": "cascade_pid"}
+
+#: truth-phase thresholds, the defaults of evaluation.phases.PhaseParameters
+SETTLE_CLIMB_MPS = 0.3
+SETTLE_HOLD_S = 2.0
+MIN_FLIGHT_HEIGHT_M = 1.0
+PHASE_LEAD_S = 1.0
+LOG_RATE_HZ = 10.0
+
+
+def make_controller(name: str, vehicle: VehicleParams, params: Mapping[str, float] | None = None) -> Controller:
+    """``hybrid`` or ``cascade-pid`` for ``vehicle``; the cascade reads its gains from ``params``."""
+    canonical = CONTROLLER_NAMES.get(name.strip().lower())
+    if canonical is None:
+        raise UsageError(f"unknown controller {name!r}; known: hybrid, cascade-pid")
+    if canonical == "hybrid":
+        return HybridABS(vehicle)
+    if params:
+        gains, _ = CascadeGains.from_params(params)
+        return CascadePID(vehicle, gains)
+    return CascadePID(vehicle)
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A flown scenario: simulation, frames, log and truth."""
+
+    scenario: Scenario
+    controller: str
+    seed: int
+    reference: Reference
+    result: SimulationResult
+    frames: dict[str, pd.DataFrame]
+    truth: dict
+
+    def log(self) -> FlightLog:
+        return flight_log(self.frames, label=f"<simulated {self.scenario.name} {self.controller} seed {self.seed}>")
+
+
+def _settle_time(result: SimulationResult, liftoff_s: float, end_s: float) -> float:
+    t = result.time_s
+    height = -result.state[:, S_PD]
+    calm = np.abs(result.state[:, S_VD]) < SETTLE_CLIMB_MPS
+    ok = calm & (height >= MIN_FLIGHT_HEIGHT_M) & (t >= liftoff_s) & (t < end_s)
+    hold = max(1, int(round(SETTLE_HOLD_S / (result.dt_s * result.record_every))))
+    run = 0
+    for k in range(len(t)):
+        run = run + 1 if ok[k] else 0
+        if run >= hold:
+            return float(t[k - hold + 1])
+    return float(end_s)
+
+
+def truth_phases(scenario: Scenario, result: SimulationResult) -> list[dict]:
+    """Takeoff / flight / land with the boundaries ``evaluation.phases`` uses, on the true state."""
+    if result.liftoff_s is None or result.touchdown_s is None:
+        return []
+    takeoff_start = result.liftoff_s - PHASE_LEAD_S
+    land_start = scenario.land_start_s
+    settle = _settle_time(result, result.liftoff_s, land_start)
+    land_end = min(result.touchdown_s + PHASE_LEAD_S, scenario.disarm_s)
+    return [{"name": "takeoff", "start_s": takeoff_start, "end_s": settle},
+            {"name": "flight", "start_s": settle, "end_s": land_start},
+            {"name": "land", "start_s": land_start, "end_s": land_end}]
+
+
+def fly(scenario: Scenario, controller: str = "hybrid", *, seed: int = 1, dt_s: float = DEFAULT_DT_S,
+        log_rate_hz: float = LOG_RATE_HZ, version: str = "") -> Mission:
+    """Fly ``scenario`` with the named controller; disturbances are drawn from ``seed``."""
+    from flightlog import __version__
+
+    vehicle = scenario.vehicle
+    ctrl = make_controller(controller, vehicle)
+    reference = scenario.reference(dt_s)
+    record_every = max(1, int(round(1.0 / (log_rate_hz * dt_s))))
+    rng = np.random.default_rng(seed)
+    result = simulate(ctrl, vehicle, reference, x0=initial_state(), disturbances=scenario.disturbances,
+                      rng=rng, record_every=record_every)
+    if isinstance(ctrl, CascadePID):
+        gain_params = ctrl.gains.to_params()
+    else:
+        gain_params = CascadeGains(thr_hover=vehicle.hover_throttle).to_params()
+    params = vehicle_params_as_parm(result, gain_params)
+    frames = state_frames(result, reference, position=True)
+    events = [EventRecord(scenario.arm_s, EV_ARMED)]
+    if result.liftoff_s is not None:
+        events.append(EventRecord(result.liftoff_s, EV_NOT_LANDED))
+    if result.touchdown_s is not None:
+        events.append(EventRecord(result.touchdown_s, EV_LAND_COMPLETE))
+    events.append(EventRecord(scenario.disarm_s, EV_DISARMED))
+    tool = version or __version__
+    firmware = f"ArduCopter V4.5.7 (simulated by flightlog {tool})"
+    texts = [(0.1, firmware), (0.1, f"Frame: {FRAME_BANNERS[vehicle.frame]}"),
+             (0.1, f"flightlog sim: {scenario.name}, {ctrl.name}, seed {seed}"[:64])]
+    if not scenario.gps:
+        texts.append((0.2, "GPS: none (GPS-denied, lidar/VIO position)"))
+    frames.update(mission_frames(params=params, modes=scenario.modes, events=events, arm_s=scenario.arm_s,
+                                 disarm_s=scenario.disarm_s, texts=texts, firmware_string=firmware))
+    truth = {
+        "phases": truth_phases(scenario, result),
+        "vehicle": vehicle.to_dict(),
+        "disturbances": scenario.disturbances.describe(),
+        "seed": seed,
+        "controller": ctrl.name,
+        "scenario": scenario.describe(),
+        "liftoff_s": result.liftoff_s,
+        "touchdown_s": result.touchdown_s,
+        "arm_s": scenario.arm_s,
+        "disarm_s": scenario.disarm_s,
+        "time_base": "seconds since boot (TimeUS / 1e6)",
+        "dt_s": dt_s,
+    }
+    return Mission(scenario, ctrl.name, seed, reference, result, frames, truth)
+
+
+def truth_path(bin_path: str | Path) -> Path:
+    """``OUT.bin`` -> ``OUT.truth.json``."""
+    p = Path(bin_path)
+    return p.with_name(p.stem + ".truth.json") if p.suffix else p.with_name(p.name + ".truth.json")
+
+
+def write_mission(mission: Mission, path: str | Path) -> tuple[Path, Path, int]:
+    """Write the ``.bin`` log and the truth JSON; returns (bin path, truth path, bytes written)."""
+    from flightlog.formats.dataflash_writer import write_dataflash
+
+    p = Path(path)
+    if p.parent and not p.parent.exists():
+        p.parent.mkdir(parents=True, exist_ok=True)
+    size = write_dataflash(p, mission.frames)
+    tp = truth_path(p)
+    tp.write_text(json.dumps(json_safe(mission.truth), indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    return p, tp, size

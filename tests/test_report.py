@@ -1,0 +1,342 @@
+"""The HTML report (flightlog.report, ``flightlog report``).
+
+Logs are simulated here and written with the DataFlash writer into tmp_path, then read back
+through ``flightlog.read`` so the whole chain runs. One has ``<script>`` in a MSG text, a
+parameter name and its file name; one has no position messages; one has no desired/actual pair.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import flightlog
+from flightlog.cli import main as cli_main
+from flightlog.formats.dataflash_writer import write_dataflash
+from flightlog.report import make_report, write_report
+from flightlog.report.render import fmt_num
+
+from conftest import real_log_params
+
+EVIL_MSG = "<script>alert('msg')</script>"
+EVIL_PARAM = "ATC_<script>"  # 12 chars: fits PARM.Name (char[16]) and lands in the gains table
+EVIL_FILE = "evil<b>x&.bin"  # no "/" in a file name
+
+
+# --------------------------------------------------------------------------- simulated logs
+
+
+def _f32(a) -> np.ndarray:
+    return np.asarray(a, dtype=np.float32)
+
+
+def _us(times) -> np.ndarray:
+    return (np.asarray(times, dtype=np.float64) * 1e6).astype(np.uint64)
+
+
+def simulated_frames(*, duration_s: float = 130.0, rate_hz: float = 10.0, position: bool = True,
+                     pairs: bool = True, evil: bool = False, seed: int = 0) -> dict[str, pd.DataFrame]:
+    """A quad that arms at 10 s, climbs to 10 m, flies a pattern, lands at 116 s, disarms at 120 s."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, duration_s, 1.0 / rate_hz) + 0.05
+    us = _us(t)
+    knots_t = [0, 12, 30, 100, 116, max(duration_s, 117)]
+    knots_z = [0, 0, 10, 10, 0, 0]
+    z_des = np.interp(t, knots_t, knots_z)
+    z_act = np.interp(t - 0.8, knots_t, knots_z) + rng.normal(0, 0.05, t.size)
+    cruise = (t > 30) & (t < 100)
+    n_des = np.where(cruise, 5 * np.sin((t - 30) / 10), 0.0)
+    e_des = np.where(cruise, 3 * np.cos((t - 30) / 15) - 3, 0.0)
+    roll_des = np.where(cruise, np.where((t % 20) < 10, 5.0, -5.0), 0.0)
+    roll = np.interp(t - 0.15, t, roll_des) + rng.normal(0, 0.3, t.size)
+    pitch_des = np.where(cruise, -3 * np.cos(t / 4), 0.0)
+    yaw_des = np.mod(90 + 20 * np.sin(t / 20), 360)
+    out: dict[str, pd.DataFrame] = {}
+    zeros = _f32(np.zeros(t.size))
+    if pairs:
+        out["ATT"] = pd.DataFrame({"TimeUS": us, "DesRoll": _f32(roll_des), "Roll": _f32(roll),
+                                   "DesPitch": _f32(pitch_des), "Pitch": _f32(pitch_des + rng.normal(0, 0.3, t.size)),
+                                   "DesYaw": _f32(yaw_des), "Yaw": _f32(np.mod(yaw_des + rng.normal(0, 1, t.size), 360)),
+                                   "AEKF": np.zeros(t.size, np.uint8)})
+        out["CTUN"] = pd.DataFrame({"TimeUS": us, "ThI": zeros, "ABst": zeros, "ThO": zeros, "ThH": zeros,
+                                    "DAlt": _f32(z_des), "Alt": _f32(z_act), "BAlt": np.round(z_act, 2), "DSAlt": zeros,
+                                    "SAlt": zeros, "TAlt": zeros, "DCRt": np.zeros(t.size, np.int16),
+                                    "CRt": np.zeros(t.size, np.int16)})
+    if pairs and position:
+        for axis, des, act in (("N", n_des, n_des + rng.normal(0, 0.1, t.size)),
+                               ("E", e_des, e_des + rng.normal(0, 0.1, t.size)), ("D", -z_des, -z_act)):
+            out[f"PSC{axis}"] = pd.DataFrame({"TimeUS": us, f"DP{axis}": zeros, f"TP{axis}": _f32(des),
+                                              f"P{axis}": _f32(act), f"DV{axis}": zeros, f"TV{axis}": zeros,
+                                              f"V{axis}": zeros, f"DA{axis}": zeros, f"TA{axis}": zeros,
+                                              f"A{axis}": zeros})
+    out["MODE"] = pd.DataFrame({"TimeUS": _us([1.0, 8.0, 30.0, 100.0]), "Mode": np.array([0, 5, 3, 9], np.int8),
+                                "ModeNum": np.array([0, 5, 3, 9], np.uint8), "Rsn": np.array([0, 1, 1, 1], np.uint8)})
+    out["EV"] = pd.DataFrame({"TimeUS": _us([10.0, 12.0, 116.0, 120.0]), "Id": np.array([10, 28, 18, 11], np.uint8)})
+    out["ARM"] = pd.DataFrame({"TimeUS": _us([10.0, 120.0]), "ArmState": np.array([1, 0], np.uint8),
+                               "ArmChecks": np.zeros(2, np.uint32), "Forced": np.zeros(2, np.uint8),
+                               "Method": np.zeros(2, np.uint8)})
+    texts = ["ArduCopter V4.5.1 (abcdef12)", "Frame: QUAD/X", "EKF3 IMU0 is using GPS"] + ([EVIL_MSG] if evil else [])
+    out["MSG"] = pd.DataFrame({"TimeUS": _us(np.linspace(0.2, 60, len(texts))), "Message": texts})
+    names = ["ATC_RAT_RLL_P", "ATC_ANG_RLL_P", "PSC_POSXY_P", "MOT_SPIN_MIN", "INS_GYRO_FILTER", "SYSID_THISMAV"]
+    names += [EVIL_PARAM] if evil else []
+    values = _f32([0.135, 4.5, 1.0, 0.15, 20.0, 1.0, 1.0][: len(names)])
+    out["PARM"] = pd.DataFrame({"TimeUS": _us(np.full(len(names), 0.1)), "Name": names, "Value": values,
+                                "Default": values})
+    return out
+
+
+@pytest.fixture(scope="module")
+def logs_dir(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("report_logs")
+    write_dataflash(d / "full.bin", simulated_frames())
+    write_dataflash(d / EVIL_FILE, simulated_frames(evil=True))
+    write_dataflash(d / "nopos.bin", simulated_frames(position=False))
+    write_dataflash(d / "nopairs.bin", simulated_frames(pairs=False))
+    return d
+
+
+@pytest.fixture(scope="module")
+def full_report(logs_dir):
+    log = flightlog.read(logs_dir / "full.bin")
+    return make_report(log)
+
+
+@pytest.fixture(scope="module")
+def evil_report(logs_dir):
+    return make_report(flightlog.read(logs_dir / EVIL_FILE), figures=False)
+
+
+# --------------------------------------------------------------------------- HTML helpers
+
+
+class _Cells(HTMLParser):
+    """Collect metric cells (``data-field``/``data-value``) of the paper tables with their row keys."""
+
+    def __init__(self):
+        super().__init__()
+        self.table: str | None = None
+        self.row: dict | None = None
+        self.cell: dict | None = None
+        self.cells: list[dict] = []
+        self.ids: list[str] = []
+        self.srcs: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if "id" in a:
+            self.ids.append(a["id"])
+        if "src" in a:
+            self.srcs.append(a["src"])
+        if tag == "table":
+            self.table = a.get("data-table")
+        elif tag == "tr" and self.table and "data-phase" in a:
+            self.row = {"table": self.table, "flight": int(a["data-flight"]), "phase": a["data-phase"],
+                        "axis": a["data-axis"]}
+        elif tag == "td" and self.row is not None and "data-field" in a:
+            self.cell = dict(self.row, field=a["data-field"], value=a["data-value"], text="")
+
+    def handle_data(self, data):
+        if self.cell is not None:
+            self.cell["text"] += data
+
+    def handle_endtag(self, tag):
+        if tag == "td" and self.cell is not None:
+            self.cells.append(self.cell)
+            self.cell = None
+        elif tag == "tr":
+            self.row = None
+        elif tag == "table":
+            self.table = None
+
+
+def _parse(html: str) -> _Cells:
+    p = _Cells()
+    p.feed(html)
+    return p
+
+
+def _section(html: str, section_id: str) -> str:
+    start = html.index(f'id="{section_id}"')
+    end = html.find("<section", start)
+    return html[start:end if end > 0 else len(html)]
+
+
+# --------------------------------------------------------------------------- tests
+
+
+def test_every_section_is_present(full_report):
+    html = full_report.html
+    ids = set(_parse(html).ids)
+    for section in ("summary", "sufficiency", "timeline", "flight-1", "gains", "issues", "texts"):
+        assert section in ids, section
+    for title in ("Summary", "Data sufficiency", "Timeline", "Table I:", "Table II:", "Table III:",
+                  "Extended metrics", "Step response and bandwidth", "Controller gains and filters",
+                  "Parse and analysis issues", "Text messages"):
+        assert title in html, title
+    summary = _section(html, "summary")
+    for fact in ("copter", "ArduCopter V4.5.1 (abcdef12)", "full.bin", full_report.document["log"]["sha256"]):
+        assert fact in summary
+    assert html.count("data:image/png;base64,") >= 6  # timeline + Fig. 5-7 style figures + distributions
+    assert "PSCN.TPN" in _section(html, "sufficiency")
+    assert "ATC_RAT_RLL_P" in _section(html, "gains")
+    assert "EKF3 IMU0 is using GPS" in _section(html, "texts")
+
+
+def test_paper_table_values_equal_the_json_metrics(full_report):
+    doc = full_report.document
+    expected = {(f["index"], ph["name"], m["axis"]): m for f in doc["flights"] for ph in f["phases"]
+                for m in ph["metrics"]}
+    cells = _parse(full_report.html).cells
+    assert {c["table"] for c in cells} == {"table1", "table2", "table3"}
+    assert {c["axis"] for c in cells} == {"x", "y", "z", "roll", "pitch", "yaw"}
+    assert len(cells) == 3 * 3 * 6  # 3 phases x 6 axes x (mean, std, %)
+    for c in cells:
+        want = expected[(c["flight"], c["phase"], c["axis"])][c["field"]]
+        if want is None:
+            assert c["value"] == "" and c["text"].strip() == "\u2014"
+            continue
+        assert float(c["value"]) == want  # exact: repr round-trips
+        digits = 2 if c["field"] == "percent_of_mean_actual" else 4
+        shown = c["text"].strip().rstrip("%")
+        assert shown == (f"{want:.2f}" if digits == 2 else fmt_num(want, 4))
+
+
+def test_json_is_written_beside_the_html(logs_dir, tmp_path):
+    html_path, json_path = write_report(logs_dir / "full.bin", tmp_path / "out" / "r.html", figures=False)
+    assert html_path.is_file() and json_path == tmp_path / "out" / "r.json"
+    doc = json.loads(json_path.read_text())
+    assert doc["schema"] == "flightlog.metrics/1"
+    assert doc["flights"] and doc["flights"][0]["phases"][0]["metrics"]
+    assert "NaN" not in json_path.read_text()
+
+
+def test_log_text_is_escaped(evil_report):
+    html = evil_report.html
+    assert "<script" not in html.lower()
+    assert "&lt;script&gt;alert(&#39;msg&#39;)&lt;/script&gt;" in html
+    assert "ATC_&lt;script&gt;" in _section(html, "gains")
+    assert "evil&lt;b&gt;x&amp;.bin" in html
+    assert "<b>x" not in html
+
+
+def test_no_external_references(full_report):
+    html = full_report.html
+    srcs = _parse(html).srcs
+    assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs)
+    stripped = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "DATA", html)
+    for needle in ("http:", "https:", "//", "<link", "<script", "@import", "url("):
+        assert needle not in stripped, needle
+    assert "@media print" in html
+
+
+def test_missing_position_messages_say_not_available(logs_dir):
+    report = make_report(flightlog.read(logs_dir / "nopos.bin"), figures=False)
+    html = report.html
+    flight = _section(html, "flight-1")
+    table1 = flight[flight.index("Table I:"):flight.index("Table II:")]
+    assert "Not available:" in table1 and "PSCN.TPN" in table1
+    assert "Not available:" in _section(html, "sufficiency")
+    # the height table falls back to CTUN altitude and still has numbers
+    assert any(c["table"] == "table2" and c["axis"] == "alt" for c in _parse(html).cells)
+
+
+def test_missing_position_figures_note(logs_dir):
+    report = make_report(flightlog.read(logs_dir / "nopos.bin"), max_figure_flights=1)
+    flight = _section(report.html, "flight-1")
+    assert "Flight 1: desired vs actual attitude" in flight
+    assert "desired vs actual position" in flight  # the altitude pair still gives a position figure
+
+
+def test_log_without_any_pair_still_renders(logs_dir):
+    report = make_report(flightlog.read(logs_dir / "nopairs.bin"))
+    html = report.html
+    assert "Not available:" in _section(html, "sufficiency")
+    assert any(i["kind"] == "no_pairs" for i in report.document["issues"])
+    assert "Table I:" in html and "Not available:" in _section(html, "flight-1")
+    assert "ATC_RAT_RLL_P" in html
+
+
+def test_cli_default_output_in_current_folder(logs_dir, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert cli_main(["report", str(logs_dir / "full.bin"), "--no-figures", "--quiet"]) == 0
+    assert (tmp_path / "full.html").is_file()
+    doc = json.loads((tmp_path / "full.json").read_text())
+    assert doc["schema"] == "flightlog.metrics/1" and "replay" not in doc
+
+
+def test_cli_phase_override(logs_dir, tmp_path):
+    out = tmp_path / "o.html"
+    spec = "takeoff=10:30,flight=30:100,land=100:120"
+    assert cli_main(["report", str(logs_dir / "full.bin"), "-o", str(out), "--phases", spec, "--no-figures"]) == 0
+    doc = json.loads(out.with_suffix(".json").read_text())
+    phases = [(p["name"], p["start_s"], p["end_s"]) for p in doc["flights"][0]["phases"]]
+    assert phases == [("takeoff", 10, 30), ("flight", 30, 100), ("land", 100, 120)]
+
+
+@pytest.mark.parametrize("argv", [["--replay", "bogus"], ["-o", "x.txt"], ["--vehicle", "missing.toml"],
+                                  ["--phases", "takeoff=oops"]])
+def test_cli_usage_errors(logs_dir, tmp_path, argv, capsys):
+    assert cli_main(["report", str(logs_dir / "full.bin"), *argv]) == 2
+    assert "error" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+def test_cli_unreadable_log(tmp_path, capsys):
+    bad = tmp_path / "bad.bin"
+    bad.write_bytes(b"not a log at all")
+    assert cli_main(["report", str(bad), "-o", str(tmp_path / "r.html")]) == 1
+    assert "bad.bin" in capsys.readouterr().err
+
+
+def test_replay_section_when_asked(logs_dir):
+    report = make_report(flightlog.read(logs_dir / "full.bin"), replay=("hybrid", "cascade_pid"),
+                         max_figure_flights=1)
+    assert 'id="replay"' in report.html
+    assert "replay" in report.document
+    if report.document["replay"] is not None:
+        assert report.document["replay"]["schema"] == "flightlog.replay/1"
+        assert "Fidelity" in _section(report.html, "replay")
+    else:
+        assert "Not available:" in _section(report.html, "replay")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", real_log_params())
+def test_every_real_log_gets_a_report(path):
+    log = flightlog.read(path)
+    report = make_report(log, max_figure_flights=1)
+    assert "<html" in report.html and 'id="summary"' in report.html
+    assert report.document["schema"] == "flightlog.metrics/1"
+    assert len(report.html) < 10_000_000
+    assert log.source.sha256 in report.html
+
+
+def test_replay_section_from_a_replay_document(logs_dir):
+    """The replay section renders the flightlog.replay/1 shape: fidelity, side-by-side metrics, overlays."""
+    import dataclasses
+
+    from flightlog.report import analyse, build_context, render
+
+    log = flightlog.read(logs_dir / "full.bin")
+    inputs = analyse(log)
+    flights = inputs.metrics["flights"]
+    doc = {"schema": "flightlog.replay/1", "mode": "full",
+           "runs": [{"name": "recorded", "flights": flights, "fidelity": {}},
+                    {"name": "hybrid", "flights": flights,
+                     "fidelity": {"x": {"rmse": 0.123456789, "unit": "m"}, "roll": {"rmse": 1.5, "unit": "deg"}}}]}
+    inputs = dataclasses.replace(inputs, replay_requested=("hybrid",), replay=doc, replay_logs={"hybrid": log})
+    html = render(build_context(log, inputs, max_figure_flights=1))
+    replay = _section(html, "replay")
+    assert 'data-value="0.123456789"' in replay and "0.1235 m" in replay
+    assert "hybrid mean |e|" in replay and "recorded RMSE" in replay
+    assert "Flight 1: recorded vs simulated" in replay
+    assert replay.count("data:image/png;base64,") == 2
+    want = flights[0]["phases"][1]["metrics"][0]
+    assert f'data-value="{want["mean_abs_error"]!r}"' in replay
