@@ -7,7 +7,8 @@ cut off first so the joins are clean) in a temporary directory, then in one run:
   ``flightlog.assemble`` does not exist yet), best of N, after one warm-up read of a small real
   log (numba loads its cached machine code there; the cold first call is timed separately);
 * times pymavlink ``DFReader_binary`` + a ``recv_msg()`` loop over every message (once: slow);
-* measures our peak memory: tracemalloc peak, and the ru_maxrss growth of a fresh subprocess.
+* measures our peak memory: tracemalloc peak, and the peak-RSS (VmHWM) growth of a fresh
+  subprocess reading the file.
 
 Usage: ``python bench/parse.py [--log PATH] [--mb 20] [--repeat 5] [--skip-pymavlink]``
 """
@@ -64,32 +65,35 @@ def our_reader():
         return "flightlog.formats.dataflash.read_dataflash (flightlog.assemble missing)", read_dataflash
 
 
-def time_ours(path: Path, repeat: int) -> tuple[str, float, float, int]:
+def time_ours(path: Path, repeat: int) -> tuple[str, float, float, float, int]:
+    """(label, warm-up s, best wall s, best CPU s, rows)."""
     label, reader = our_reader()
     t0 = time.perf_counter()
     reader(WARMUP_LOG if WARMUP_LOG.exists() else path)
     cold = time.perf_counter() - t0
-    best = float("inf")
+    best = best_cpu = float("inf")
     rows = 0
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         result = reader(path)
         best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
         rows = sum(len(f) for f in result.messages.values())
         del result
-    return label, cold, best, rows
+    return label, cold, best, best_cpu, rows
 
 
-def time_pymavlink(path: Path) -> tuple[float, int]:
+def time_pymavlink(path: Path) -> tuple[float, float, int]:
+    """(wall s, CPU s, messages) of DFReader_binary + a recv_msg loop."""
     from pymavlink.DFReader import DFReader_binary
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     count = 0
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         reader = DFReader_binary(str(path))
         while reader.recv_msg() is not None:
             count += 1
-    return time.perf_counter() - t0, count
+    return time.perf_counter() - t0, time.process_time() - c0, count
 
 
 def tracemalloc_peak(path: Path) -> int:
@@ -103,27 +107,45 @@ def tracemalloc_peak(path: Path) -> int:
 
 
 RSS_CHILD = """
-import json, resource, sys
+import json, sys, time
 sys.path.insert(0, {repo!r})
-from bench.parse import our_reader
+sys.path.insert(0, {bench!r})
+t0 = time.perf_counter()
+from parse import our_reader
 _, reader = our_reader()
+t1 = time.perf_counter()
 reader({warm!r})
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+t2 = time.perf_counter()
+
+def status(key):
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(key):
+                return int(line.split()[1])
+
+with open("/proc/self/clear_refs", "w") as f:  # reset the peak (VmHWM) to the current RSS
+    f.write("5")
+before = status("VmRSS:")
 result = reader({path!r})
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({{"before_kib": before, "after_kib": after}}))
+print(json.dumps({{"before_kib": before, "peak_kib": status("VmHWM:"), "import_s": t1 - t0,
+                  "first_read_s": t2 - t1}}))
 """
 
 
-def rss_growth(path: Path) -> int | None:
+def fresh_process(path: Path) -> dict | None:
+    """In a fresh process: import time, first (small) read, peak RSS growth reading ``path``.
+
+    Linux only (/proc); None elsewhere.
+    """
+    if not Path("/proc/self/clear_refs").exists():
+        return None
     warm = str(WARMUP_LOG if WARMUP_LOG.exists() else path)
-    code = RSS_CHILD.format(repo=str(REPO), warm=warm, path=str(path))
+    code = RSS_CHILD.format(repo=str(REPO), bench=str(REPO / "bench"), warm=warm, path=str(path))
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=str(REPO))
     if done.returncode != 0:
         print(done.stderr, file=sys.stderr)
         return None
-    info = json.loads(done.stdout.strip().splitlines()[-1])
-    return (info["after_kib"] - info["before_kib"]) * 1024
+    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def main(argv=None) -> int:
@@ -141,21 +163,27 @@ def main(argv=None) -> int:
         size = path.stat().st_size
         mb = size / 1e6
         print(f"file: {path.name} ({mb:.1f} MB = copies of {args.log.name})")
-        label, cold, best, rows = time_ours(path, args.repeat)
+        label, cold, best, best_cpu, rows = time_ours(path, args.repeat)
         print(f"ours: {label}")
-        print(f"  warm-up read of {WARMUP_LOG.name} (numba cache load / compile): {cold:.3f} s")
-        print(f"  best of {args.repeat}: {best:.4f} s  -> {mb / best:8.1f} MB/s  ({rows} rows)")
+        print(f"  warm-up: one read of {WARMUP_LOG.name} first ({cold:.3f} s; kernels already loaded by "
+              f"building the file)")
+        print(f"  best of {args.repeat}: {best:.4f} s wall -> {mb / best:8.1f} MB/s; "
+              f"{best_cpu:.4f} s CPU -> {mb / best_cpu:8.1f} MB/s  ({rows} rows)")
         if not args.skip_pymavlink:
-            pm_s, pm_count = time_pymavlink(path)
-            print(f"pymavlink DFReader_binary + recv_msg loop: {pm_s:.2f} s -> {mb / pm_s:8.2f} MB/s "
-                  f"({pm_count} messages)")
-            print(f"ratio (our MB/s / pymavlink MB/s): {pm_s / best:.0f}x")
+            pm_s, pm_cpu, pm_count = time_pymavlink(path)
+            print(f"pymavlink DFReader_binary + recv_msg loop: {pm_s:.2f} s wall -> {mb / pm_s:8.2f} MB/s; "
+                  f"{pm_cpu:.2f} s CPU ({pm_count} messages)")
+            print(f"ratio (our MB/s / pymavlink MB/s): {pm_s / best:.0f}x wall, {pm_cpu / best_cpu:.0f}x CPU time "
+                  f"(CPU time is the fairer figure on a shared machine)")
         peak = tracemalloc_peak(path)
         print(f"memory: tracemalloc peak {peak / 1e6:.1f} MB = {peak / size:.2f} x file size")
-        growth = rss_growth(path)
-        if growth is not None:
-            print(f"        ru_maxrss growth in a subprocess {growth / 1e6:.1f} MB = {growth / size:.2f} x file size "
-                  f"(includes the mmapped file pages)")
+        info = fresh_process(path)
+        if info is not None:
+            growth = (info["peak_kib"] - info["before_kib"]) * 1024
+            print(f"        peak RSS growth in a fresh process {growth / 1e6:.1f} MB = {growth / size:.2f} x file size "
+                  f"(includes the mmapped file's pages)")
+            print(f"fresh process: import {info['import_s']:.2f} s, first read of {WARMUP_LOG.name} "
+                  f"{info['first_read_s']:.2f} s (numba loads its cached kernels; compiles them if no cache)")
     return 0
 
 

@@ -7,7 +7,7 @@ aligned series so reports can plot exactly the samples that were measured.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -198,7 +198,8 @@ def evaluate(
     if not specs:
         raise MissingMessageError(_needed(log), log.messages.keys(),
                                   what=f"{log.source.path}: no desired/actual pair for tracking metrics")
-    pairs = {axis: extract(log, spec, signal_params) for axis, spec in specs.items()}
+    log_end = log.time_range_s[1]
+    pairs = {axis: extract(log, spec, signal_params, log_end_s=log_end) for axis, spec in specs.items()}
     if overrides is None:
         seg = segment_log(log, phase_params)
         flights = list(seg.flights)

@@ -4,7 +4,7 @@ A pair is found by looking up a table of candidates per axis (:data:`CANDIDATES`
 message generation first, and taking the first one the log has. Same-message pairs
 (ATT, RATE, PSCN/E/D, CTUN, NTUN, PSC) are used sample by sample; cross-message pairs (tlog)
 interpolate the actual onto the desired time stamps, never across a gap longer than
-:attr:`SignalParameters.max_gap_s`.
+``max(max_gap_s, gap_intervals * median actual interval)`` (:class:`SignalParameters`).
 
 Samples where the loop was not in control are excluded and reported as intervals:
 
@@ -22,9 +22,9 @@ up-positive: PSCD / LOCAL_POSITION_NED ``z`` (down) are reported with ``scale = 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
-from typing import Callable, Iterable, Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -45,9 +45,10 @@ class SignalParameters:
         targets to the current state). Default 1.0 s.
     ekf_reset_settle_s : float
         Seconds excluded after an EKF reset event (EV 60 altitude, EV 62 yaw). Default 1.0 s.
-    max_gap_s : float
-        Longest gap between two actual samples across which a cross-message pair interpolates.
-        Default 0.5 s.
+    max_gap_s, gap_intervals : float
+        Longest gap between two actual samples across which a cross-message pair interpolates:
+        ``max(max_gap_s, gap_intervals * median actual sample interval)``. Defaults 0.5 s and
+        2.5 (a 2 Hz telemetry stream may skip one packet).
     gate_modes : bool
         Exclude modes without the loop (Copter mode numbers). Default True.
     """
@@ -55,6 +56,7 @@ class SignalParameters:
     mode_settle_s: float = 1.0
     ekf_reset_settle_s: float = 1.0
     max_gap_s: float = 0.5
+    gap_intervals: float = 2.5
     gate_modes: bool = True
 
 
@@ -178,6 +180,7 @@ def _candidates() -> dict[str, tuple[PairSpec, ...]]:
         c[axis].append(PairSpec(axis, "velocity", "m/s", f"PSC{n}", f"TV{n}", f"PSC{n}", f"V{n}", loop="xy"))
     c["vz"].append(PairSpec("vz", "velocity", "m/s", "PSCD", "TVD", "PSCD", "VD", -1.0, -1.0, loop="z",
                             note="NED down, reported as climb up"))
+    c["vz"].append(PairSpec("vz", "velocity", "m/s", "PSCZ", "TVZ", "PSCZ", "VZ", loop="z", note="4.1-rc up-positive"))
     for axis, x in (("x", "X"), ("y", "Y")):
         c[axis].append(PairSpec(axis, "position", "m", "PSC", f"TP{x}", "PSC", f"P{x}", 0.01, 0.01, loop="xy",
                                 note="3.6-4.0 PSC in cm"))
@@ -192,6 +195,8 @@ def _candidates() -> dict[str, tuple[PairSpec, ...]]:
                              note="above the EKF origin; DAlt is 0 in manual-throttle modes"))
     c["climb"].append(PairSpec("climb", "velocity", "m/s", "CTUN", "DCRt", "CTUN", "CRt", 0.01, 0.01, loop="z",
                                note="cm/s up"))
+    c["climb"].append(PairSpec("climb", "velocity", "m/s", "CTUN", "DCRate", "CTUN", "CRate", 0.01, 0.01, loop="z",
+                               note="3.1 CTUN, cm/s up"))
     # MAVLink telemetry.
     for axis, q in (("roll", "roll"), ("pitch", "pitch"), ("yaw", "yaw")):
         c[axis].append(PairSpec(axis, "angle", "deg", "ATTITUDE_TARGET", f"q.{q}", "ATTITUDE", q, 1.0, RAD2DEG,
@@ -529,8 +534,12 @@ def _in_intervals(time_s: np.ndarray, intervals: Sequence[Interval]) -> np.ndarr
     return hit
 
 
-def extract(log: FlightLog, spec: PairSpec, params: SignalParameters = DEFAULT_SIGNAL_PARAMETERS) -> SignalPair:
+def extract(log: FlightLog, spec: PairSpec, params: SignalParameters = DEFAULT_SIGNAL_PARAMETERS, *,
+            log_end_s: float | None = None) -> SignalPair:
     """Align the samples of ``spec`` in ``log`` and mark which are valid.
+
+    ``log_end_s`` (the last ``time_s`` of the log, where the last mode lasts until) is computed
+    from the log when not given; pass it when extracting many pairs of one log.
 
     Returns
     -------
@@ -553,7 +562,8 @@ def extract(log: FlightLog, spec: PairSpec, params: SignalParameters = DEFAULT_S
     else:
         ta, aorder = _sorted_times(aframe)
         araw = _field_values(aframe, spec.actual_message, spec.actual_field)[aorder] * spec.actual_scale
-        act, gap_ok = _interp_onto(ta[aorder], araw, td, params.max_gap_s, spec.angle)
+        limit = max(params.max_gap_s, params.gap_intervals * _nominal_dt(ta[aorder]))
+        act, gap_ok = _interp_onto(ta[aorder], araw, td, limit, spec.angle)
     if spec.desired_field == "alt_error+actual":
         des = act + err * spec.desired_scale
     if spec.heading:
@@ -564,12 +574,12 @@ def extract(log: FlightLog, spec: PairSpec, params: SignalParameters = DEFAULT_S
     intervals: list[Interval] = []
     intervals += _mask_runs(td, ~gap_ok & np.isfinite(td), f"gap in {spec.actual_message}", dt)
     intervals += _mask_runs(td, gap_ok & ~finite, "invalid", dt)
-    t_end = float(td[-1]) if td.size else None
-    intervals += activity_exclusions(log, spec, params, end_s=t_end)
-    merged = _merge(intervals)
-    valid = finite & gap_ok & ~_in_intervals(td, merged)
-    return SignalPair(spec=spec, time_s=td, desired=des, actual=act, valid=valid, excluded=merged,
-                      nominal_dt_s=dt)
+    log_end = log.time_range_s[1] if log_end_s is None else log_end_s
+    t_end = max(float(td[-1]), log_end if np.isfinite(log_end) else -np.inf) if td.size else None
+    inactive = activity_exclusions(log, spec, params, end_s=t_end)
+    valid = finite & gap_ok & ~_in_intervals(td, inactive)
+    return SignalPair(spec=spec, time_s=td, desired=des, actual=act, valid=valid,
+                      excluded=_merge(intervals + inactive), nominal_dt_s=dt)
 
 
 def discover(log: FlightLog, axes: Iterable[str] | None = None) -> dict[str, PairSpec]:
@@ -587,7 +597,8 @@ def discover(log: FlightLog, axes: Iterable[str] | None = None) -> dict[str, Pai
 def signal_pairs(log: FlightLog, axes: Iterable[str] | None = None,
                  params: SignalParameters = DEFAULT_SIGNAL_PARAMETERS) -> dict[str, SignalPair]:
     """:func:`discover` then :func:`extract` every pair found."""
-    return {axis: extract(log, spec, params) for axis, spec in discover(log, axes).items()}
+    end = log.time_range_s[1]
+    return {axis: extract(log, spec, params, log_end_s=end) for axis, spec in discover(log, axes).items()}
 
 
 def is_mavlink(message: str) -> bool:

@@ -290,17 +290,33 @@ def _arming_dataflash(frames: Mapping[str, pd.DataFrame]) -> list[ArmingChange]:
     return []
 
 
+#: an arm record this long after the previous one, with no disarm between, starts a new flight
+REARM_MIN_GAP_S = 5.0
+
+
 def _transitions(times: np.ndarray, armed: np.ndarray, source: str, methods: np.ndarray | None,
                  initial_armed_only: bool = False) -> list[ArmingChange]:
     """ArmingChange for each row whose state differs from the row before it."""
     if armed.size == 0:
         return []
     change = np.r_[True, armed[1:] != armed[:-1]]
+    # An arm record while already armed means the disarm between was not logged (logging
+    # pauses while disarmed): imply a disarm at the re-arm so the two flights stay apart.
+    # Duplicates closer than REARM_MIN_GAP_S are one arming logged twice.
+    rearm = np.zeros_like(armed)
+    if source != "HEARTBEAT" and armed.size > 1:
+        armed_times = np.where(armed, times, np.nan)
+        last_arm = pd.Series(armed_times).ffill().shift(1).to_numpy()
+        rearm[1:] = armed[1:] & armed[:-1] & (times[1:] - last_arm[1:] >= REARM_MIN_GAP_S)
     if initial_armed_only and not armed[0]:
         change[0] = False
-    return [ArmingChange(time_s=float(times[i]), armed=bool(armed[i]), source=source,
-                         method=int(methods[i]) if methods is not None else None)
-            for i in np.flatnonzero(change)]
+    out: list[ArmingChange] = []
+    for i in np.flatnonzero(change | rearm):
+        method = int(methods[i]) if methods is not None else None
+        if rearm[i]:
+            out.append(ArmingChange(time_s=float(times[i]), armed=False, source=f"{source} (implied by re-arm)"))
+        out.append(ArmingChange(time_s=float(times[i]), armed=bool(armed[i]), source=source, method=method))
+    return out
 
 
 def _texts(frame: pd.DataFrame | None, column: str, severity_column: str | None) -> list[TextMessage]:

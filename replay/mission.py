@@ -30,7 +30,7 @@ from replay.frames import (
 from replay.plant import S_PD, S_VD, initial_state
 from replay.scenarios import Scenario
 from replay.simulate import DEFAULT_DT_S, Reference, SimulationResult, simulate
-from replay.vehicle import VehicleParams
+from replay.vehicle import VehicleParams, vehicle_as_params
 
 #: controller names accepted on the command line -> canonical run names
 CONTROLLER_NAMES = {"hybrid": "hybrid", "hybrid-abs": "hybrid", "cascade-pid": "cascade_pid",
@@ -117,6 +117,7 @@ def fly(scenario: Scenario, controller: str = "hybrid", *, seed: int = 1, dt_s: 
     else:
         gain_params = CascadeGains(thr_hover=vehicle.hover_throttle).to_params()
     params = vehicle_params_as_parm(result, gain_params)
+    params.update(vehicle_as_params(vehicle))
     frames = state_frames(result, reference, position=True)
     events = [EventRecord(scenario.arm_s, EV_ARMED)]
     if result.liftoff_s is not None:

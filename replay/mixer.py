@@ -3,8 +3,8 @@
 The allocation matrix (``replay.plant.allocation_matrix``, the pseudo-inverse of the frame's
 effectiveness matrix) gives each motor's thrust. Saturation keeps priorities in the order
 ArduPilot uses: roll/pitch first (scaled down together only if even they do not fit), then
-yaw (scaled down until it fits beside roll/pitch), and the collective thrust last (shifted
-so that every motor stays inside its limits).
+the collective thrust (moved only as far as roll/pitch need to fit between the motor
+limits), then yaw (scaled down to the headroom left).
 """
 
 from __future__ import annotations
@@ -17,29 +17,12 @@ from numba import njit
 from replay.plant import P_ALLOC, P_KT, P_NMOT, P_WMAX, P_WMIN
 from replay.vehicle import MAX_MOTORS
 
-#: bisection steps for the yaw headroom
-_YAW_ITERATIONS = 20
-
-
-@njit(cache=True)
-def _spread(rp, yaw, scale, n):
-    lo = 1e300
-    hi = -1e300
-    for i in range(n):
-        v = rp[i] + scale * yaw[i]
-        if v < lo:
-            lo = v
-        if v > hi:
-            hi = v
-    return hi - lo
-
-
 @njit(cache=True)
 def mix(thrust_n, tau_x_nm, tau_y_nm, tau_z_nm, p, wcmd, work):
     """Rotor speed commands (rad/s) into ``wcmd`` for the demanded thrust (N) and torques (N m).
 
     ``work`` is scratch of length >= 2 * MAX_MOTORS. Returns a flag: 0 nothing limited,
-    1 collective thrust limited, 2 yaw limited, 3 roll/pitch limited.
+    1 collective thrust limited, 2 yaw limited, 3 roll/pitch limited (the highest applies).
     """
     n = int(p[P_NMOT])
     kt = p[P_KT]
@@ -58,35 +41,18 @@ def mix(thrust_n, tau_x_nm, tau_y_nm, tau_z_nm, p, wcmd, work):
             rp_lo = rp[i]
         if rp[i] > rp_hi:
             rp_hi = rp[i]
+    # 1. roll/pitch: scaled down together only if even they do not fit
     if rp_hi - rp_lo > span:
         k = span / (rp_hi - rp_lo)
         for i in range(n):
             rp[i] *= k
+        rp_lo *= k
+        rp_hi *= k
         flag = 3
-    scale = 1.0
-    if _spread(rp, yaw, 1.0, n) > span:
-        lo = 0.0
-        hi = 1.0
-        for _ in range(_YAW_ITERATIONS):
-            mid = 0.5 * (lo + hi)
-            if _spread(rp, yaw, mid, n) > span:
-                hi = mid
-            else:
-                lo = mid
-        scale = lo
-        if flag == 0:
-            flag = 2
-    d_lo = 1e300
-    d_hi = -1e300
-    for i in range(n):
-        rp[i] += scale * yaw[i]
-        if rp[i] < d_lo:
-            d_lo = rp[i]
-        if rp[i] > d_hi:
-            d_hi = rp[i]
+    # 2. collective: moved only as far as roll/pitch need
     collective = thrust_n / n
-    low = f_min - d_lo
-    high = f_max - d_hi
+    low = f_min - rp_lo
+    high = f_max - rp_hi
     if collective < low:
         collective = low
         if flag == 0:
@@ -95,9 +61,25 @@ def mix(thrust_n, tau_x_nm, tau_y_nm, tau_z_nm, p, wcmd, work):
         collective = high
         if flag == 0:
             flag = 1
+    # 3. yaw: the largest share that fits in the headroom left
+    scale = 1.0
+    for i in range(n):
+        base = collective + rp[i]
+        if yaw[i] > 0.0:
+            room = (f_max - base) / yaw[i]
+        elif yaw[i] < 0.0:
+            room = (f_min - base) / yaw[i]
+        else:
+            continue
+        if room < scale:
+            scale = room
+    if scale < 0.0:
+        scale = 0.0
+    if scale < 1.0 and flag < 2:
+        flag = 2
     for i in range(MAX_MOTORS):
         if i < n:
-            f = collective + rp[i]
+            f = collective + rp[i] + scale * yaw[i]
             if f < f_min:
                 f = f_min
             if f > f_max:

@@ -29,7 +29,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from replay._kernel_cache import ensure_fresh
 from replay.vehicle import GRAVITY_MPS2, MAX_MOTORS, VehicleParams
+
+ensure_fresh()  # before any cached kernel of this package is loaded
 
 # ------------------------------------------------------------------ state layout
 S_PN, S_PE, S_PD = 0, 1, 2  # position NED, m

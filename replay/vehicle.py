@@ -207,22 +207,63 @@ def preset(name: str = "penstock-quad") -> VehicleParams:
     return vehicle_from_mapping(tomllib.loads(resource.read_text(encoding="utf-8")), origin=f"preset {name}")
 
 
+#: PARM names under which ``flightlog simulate`` records its vehicle (not ArduPilot parameters)
+SIM_PARAMS: dict[str, str] = {
+    "FLOG_MASS": "mass_kg", "FLOG_IXX": "I_x", "FLOG_IYY": "I_y", "FLOG_IZZ": "I_z",
+    "FLOG_ARM": "arm_length_m", "FLOG_KT": "thrust_coeff_n_s2", "FLOG_KQ": "torque_coeff_nm_s2",
+    "FLOG_MOT_TC": "motor_time_constant_s", "FLOG_WMIN": "rotor_speed_min_rad_s",
+    "FLOG_WMAX": "rotor_speed_max_rad_s", "FLOG_JR": "rotor_inertia_kg_m2", "FLOG_KF": "drag_coeff_n_s_m",
+    "FLOG_PROP_R": "rotor_radius_m",
+}
+
+
+def vehicle_as_params(vehicle: VehicleParams) -> dict[str, float]:
+    """The ``FLOG_*`` parameters that record ``vehicle`` in a simulated log's PARM."""
+    values = vehicle.to_dict()
+    out = {}
+    for name, key in SIM_PARAMS.items():
+        if key.startswith("I_"):
+            out[name] = float(vehicle.inertia_kg_m2["xyz".index(key[2])])
+        else:
+            out[name] = float(values[key])
+    return out
+
+
+def _vehicle_from_sim_params(params: Mapping[str, float], frame: str, name: str) -> VehicleParams:
+    values: dict = {"name": name, "frame": frame}
+    inertia = [0.0, 0.0, 0.0]
+    for pname, key in SIM_PARAMS.items():
+        value = float(params[pname])
+        if key.startswith("I_"):
+            inertia["xyz".index(key[2])] = value
+        else:
+            values[key] = value
+    values["inertia_kg_m2"] = tuple(inertia)
+    return VehicleParams(**values)
+
+
 def vehicle_from_params(params: Mapping[str, float], base: VehicleParams | None = None) -> tuple[VehicleParams, list[str]]:
     """Best-effort vehicle from a log's PARM values.
 
-    Mass, inertia and rotor constants cannot be known from parameters; they come from
-    ``base`` (the penstock preset by default). From the log: the frame (FRAME_CLASS /
-    FRAME_TYPE), the hover throttle MOT_THST_HOVER (sets k_T so the base mass hovers at that
-    thrust fraction) and MOT_SPIN_MIN (sets the minimum rotor speed as that fraction of the
-    maximum).
+    A log written by ``flightlog simulate`` records its vehicle in ``FLOG_*`` parameters, which
+    give it back exactly. Otherwise mass, inertia and rotor constants cannot be known from
+    parameters; they come from ``base`` (the ``generic-quad-x`` preset by default, a typical
+    ArduPilot quad for which default-like gains are a sensible tune). From the log: the frame
+    (FRAME_CLASS / FRAME_TYPE), the hover throttle MOT_THST_HOVER (sets k_T so the base mass
+    hovers at that thrust fraction) and MOT_SPIN_MIN (the minimum rotor speed as that fraction
+    of the maximum).
 
     Returns
     -------
     (VehicleParams, list of str)
         The vehicle and one note per assumption made.
     """
-    vehicle = base or preset("penstock-quad")
     notes: list[str] = []
+    fclass0, ftype0 = params.get("FRAME_CLASS"), params.get("FRAME_TYPE")
+    if all(name in params for name in SIM_PARAMS):
+        frame = _AP_FRAMES.get((int(fclass0 or 1), int(ftype0 if ftype0 is not None else 1)), "quad-x")
+        return _vehicle_from_sim_params(params, frame, "simulated vehicle (from log FLOG_* PARM)"), notes
+    vehicle = base or preset("generic-quad-x")
     changes: dict = {"name": f"{vehicle.name} (from log PARM)"}
     fclass, ftype = params.get("FRAME_CLASS"), params.get("FRAME_TYPE")
     if fclass is not None:

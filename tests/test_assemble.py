@@ -90,6 +90,17 @@ def test_arming_from_events_without_arm_records():
     assert log.armed_intervals() == [(10.0, 50.0), (60.0, 70.0)]
 
 
+def test_rearm_without_logged_disarm_splits_flights():
+    # Copter 3.2 logs often lack EV 11 (logging pauses while disarmed): EV 10 twice, 100 s apart
+    frames = _copter_frames()
+    del frames["ARM"]
+    frames["EV"] = _df([10.0, 110.0, 150.0], Id=np.array([10, 10, 11], dtype=np.uint8))
+    log = assemble(_dataflash(**frames), SOURCE)
+    assert [(a.time_s, a.armed) for a in log.arming] == [(10.0, True), (110.0, False), (110.0, True), (150.0, False)]
+    assert log.arming[1].source == "EV (implied by re-arm)"
+    assert log.armed_intervals() == [(10.0, 110.0), (110.0, 150.0)]
+
+
 def test_missing_arming_and_firmware_are_noted():
     parsed = _dataflash(ATT=_df([1.0, 2.0], Roll=[0.0, 1.0]))
     parsed.issues.append(ParseIssue("truncated_tail", 100, 3, "cut"))

@@ -197,23 +197,78 @@ def test_two_batches_on_the_same_database_at_once(tmp_path):
     assert rows.groupby("sha256").size().nunique() == 1  # every log has all its rows
 
 
-def test_dask_cluster_stores_the_same_results_as_the_local_pool(tmp_path):
+def test_dask_cluster_stores_the_same_results_as_the_local_pool(tmp_path, capsys):
     distributed = pytest.importorskip("distributed")
     logs = make_log_dir(tmp_path / "logs", 4)
     (tmp_path / "logs" / "junk.bin").write_bytes(b"\xa3\x95" + bytes(500))  # sniffs as DataFlash, is not
     pool_db, dask_db = tmp_path / "pool.sqlite", tmp_path / "dask.sqlite"
-    with ResultStore(pool_db) as store:
-        pool = run_batch(discover_logs([logs]), store, jobs=2, label="L")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                   protocol="tcp://", dashboard_address=None) as cluster:
-        with ResultStore(dask_db) as store:
-            dask = run_batch(discover_logs([logs]), store, scheduler=cluster.scheduler_address, label="L")
-    assert dask.workers.startswith("dask ")
-    assert pool.evaluated == dask.evaluated == 5
-    assert [p for p, _ in pool.failures] == [p for p, _ in dask.failures] == [str(logs / "junk.bin")]
+    assert main(["batch", str(logs), "--db", str(pool_db), "--jobs", "2", "--label", "L", "--no-progress"]) == 3
+    pool_out = capsys.readouterr().out
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tcp://",
+                                  dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://")
+        assert main(["batch", str(logs), "--db", str(dask_db), "--scheduler", address, "--label", "L",
+                     "--no-progress"]) == 3
+    dask_out = capsys.readouterr().out
+    assert f"on dask {address}" in dask_out and "on 2 processes" in pool_out
+    for out in (pool_out, dask_out):
+        assert "5 evaluated, 0 skipped, 1 failed" in out
     pd.testing.assert_frame_equal(stored_rows(pool_db), stored_rows(dask_db))
     with ResultStore(pool_db) as a, ResultStore(dask_db) as b:
         assert a.failures()[["path", "error"]].equals(b.failures()[["path", "error"]])
+        assert a.failures()["path"].tolist() == [str(logs / "junk.bin")]
+
+
+def _crash_on_some_logs(task):
+    """Stands in for the worker function: dies like a segfault on logs named crash*."""
+    from flightlog.batch.worker import evaluate_log
+
+    if Path(task.path).name.startswith("crash"):
+        os._exit(7)
+    return evaluate_log(task)
+
+
+def test_a_log_that_kills_its_worker_is_recorded_and_the_rest_is_stored(tmp_path, monkeypatch):
+    import flightlog.batch.runner as runner
+
+    logs = make_log_dir(tmp_path / "logs", 3, duration_s=15.0)
+    write_synthetic_flight(logs / "crash.bin", seed=9, duration_s=15.0)
+    monkeypatch.setattr(runner, "evaluate_log", _crash_on_some_logs)
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        summary = run_batch(discover_logs([logs]), store, jobs=2)
+        assert store.counts()["logs"] == 3
+        failures = store.failures()
+    assert [Path(p).name for p, _ in summary.failures] == ["crash.bin"]
+    assert "worker process died" in failures.loc[0, "error"]
+
+
+def test_replay_runs_are_added_to_stored_logs(tmp_path, capsys):
+    pytest.importorskip("replay.log_replay")
+    logs = make_log_dir(tmp_path / "logs", 2, duration_s=15.0)
+    db = tmp_path / "r.sqlite"
+    assert main(["batch", str(logs), "--db", str(db), "--jobs", "0", "--no-progress"]) == 0
+    with ResultStore(db) as store:
+        recorded_ids = store.runs()["id"].tolist()
+    # asking for replay later computes only the missing runs of the stored logs
+    assert main(["batch", str(logs), "--db", str(db), "--jobs", "0", "--replay", "hybrid,cascade-pid",
+                 "--no-progress"]) == 0
+    assert "2 evaluated, 0 skipped, 0 failed" in capsys.readouterr().out
+    with ResultStore(db) as store:
+        runs = store.runs()
+        assert sorted(runs["name"]) == ["cascade_pid"] * 2 + ["hybrid"] * 2 + ["recorded"] * 2
+        assert set(recorded_ids) <= set(runs["id"])
+        assert runs.query("name != 'recorded'")["fidelity_json"].str.contains("rmse").all()
+        assert "c1_roll" in runs.query("name == 'hybrid'")["gains_json"].iloc[0]
+        assert store.integrity_problems() == []
+    assert main(["batch", str(logs), "--db", str(db), "--replay", "hybrid", "--no-progress"]) == 0
+    assert "0 evaluated, 2 skipped" in capsys.readouterr().out
+    assert main(["compare", "--db", str(db), "--by", "run", "--json"]) == 0
+    import json
+
+    document = json.loads(capsys.readouterr().out)
+    assert [g["key"] for g in document["groups"]] == ["recorded", "hybrid", "cascade_pid"]
+    assert document["baseline"] == "recorded"
 
 
 @pytest.mark.real_logs

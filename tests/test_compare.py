@@ -173,8 +173,67 @@ def test_compare_logs_directly_and_usage_errors(tmp_path, capsys):
     folder.mkdir()
     for i in range(2):
         write_synthetic_flight(folder / f"f{i}.bin", seed=i, duration_s=15.0)
+    (folder / "f0.html").write_text("<html>report of f0</html>")  # a per-log report beside its log
     doc = compare_json(capsys, str(folder), "--jobs", "0")
     assert [g["key"] for g in doc["groups"]] == ["ArduCopter V4.5.7 (2a3dc4b7)"]
+    reports = {log["name"]: log["report"] for log in doc["groups"][0]["logs"]}
+    assert reports == {"f0.bin": str(folder / "f0.html"), "f1.bin": None}
+    doc = compare_json(capsys, str(folder), "--jobs", "0", "--by", "dir")
+    assert [g["key"] for g in doc["groups"]] == [str(folder)]
     assert main(["compare", "--db", str(tmp_path / "missing.sqlite")]) == 2
     assert main(["compare", str(folder), "--db", str(tmp_path / "x.sqlite")]) == 2
     assert "not both" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- simulated controllers
+SIMULATED_FLIGHTS = 8  # 8 vs 8 flights: the smallest exact Mann-Whitney p (1.6e-4) survives Holm over ~40 cells
+
+
+@pytest.fixture(scope="module")
+def simulated_db(tmp_path_factory):
+    """Penstock missions flown by the simulator: hybrid (seeds 1-8), cascade PID (seeds 1-8) and
+    hybrid again with other seeds (11-18), each set batched under its own label."""
+    import importlib.util
+
+    if importlib.util.find_spec("flightlog.commands.simulate") is None:
+        pytest.skip("flightlog simulate is not available")
+    root = tmp_path_factory.mktemp("simulated")
+    db = root / "r.sqlite"
+    sets = {"hybrid": ("hybrid", 1), "cascade": ("cascade-pid", 1), "hybrid-seeds2": ("hybrid", 11)}
+    for label, (controller, first_seed) in sets.items():
+        folder = root / label
+        folder.mkdir()
+        for seed in range(first_seed, first_seed + SIMULATED_FLIGHTS):
+            assert main(["simulate", "--scenario", "penstock", "--seed", str(seed), "--duration", "180",
+                         "--controller", controller, "-o", str(folder / f"{label}_{seed}.bin")]) == 0
+        assert main(["batch", str(folder), "--db", str(db), "--label", label, "--jobs", "2", "--no-progress"]) == 0
+    return db
+
+
+def test_compare_tells_simulated_controllers_apart(simulated_db, capsys):
+    doc = compare_json(capsys, "--db", str(simulated_db), "--by", "label", "--baseline", "hybrid")
+    assert {g["key"]: g["flights"] for g in doc["groups"]} == {
+        "cascade": SIMULATED_FLIGHTS, "hybrid": SIMULATED_FLIGHTS, "hybrid-seeds2": SIMULATED_FLIGHTS}
+    cascade = [t for t in doc["significant"] if t["group"] == "cascade"]
+    assert len(cascade) >= 10
+    assert {"takeoff", "flight", "land"} <= {t["phase"] for t in cascade}
+    assert not [t for t in doc["significant"] if t["group"] == "hybrid-seeds2"]
+
+
+def test_replay_runs_are_compared_on_the_recorded_flights_only(tmp_path):
+    from flightlog.batch import ResultStore, RunResult
+    from flightlog.batch.comparison import compare_store
+    from test_store import metrics_document, result
+
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        for i in range(3):
+            stored = result(f"{i:064x}", runs=())
+            runs = (RunResult("recorded", metrics_document(1, error=1.0 + i / 10)),
+                    RunResult("hybrid", metrics_document(2, error=0.1 + i / 100)))  # one extra flight
+            store.write_result(type(stored)(**{**stored.__dict__, "runs": runs}))
+        doc = compare_store(store, by="run")
+    assert {g["key"]: g["flights"] for g in doc["groups"]} == {"recorded": 3, "hybrid": 3}
+    assert doc["notes"] and "left out" in doc["notes"][0]
+    assert doc["baseline"] == "recorded"
+    hybrid = [t for t in doc["tests"] if t["group"] == "hybrid"]
+    assert len(hybrid) == 4 and all(t["median_difference"] < 0 for t in hybrid)

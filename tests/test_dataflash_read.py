@@ -227,3 +227,11 @@ def test_read_dataflash_and_record_index(tmp_path):
     offsets, types = record_index(data)
     assert offsets[0] == 0 and types.tolist()[:4] == [128, 128, 128, 128]
     assert len(offsets) == 4 + 9
+
+
+def test_log_without_any_time_column_says_so():
+    data = FMT_FMT + fmt_record(240, "RAW", "BB", "A,B") + record(240, "BB", 1, 2)
+    log = parse_dataflash(data)
+    assert log.messages["RAW"]["A"].tolist() == [1]
+    assert log.messages["RAW"]["time_s"].isna().all()
+    assert [i.kind for i in log.issues] == ["time"]

@@ -37,7 +37,7 @@ def _pymavlink_rows(path):
                 entry = out[name] = (list(cols), [])
             assert list(cols) == entry[0], f"{name} redefined inside {path.name}"
             entry[1].append(tuple(getattr(m, c) for c in cols))
-        reader.close() if hasattr(reader, "close") else None
+        reader.close()
     return out
 
 

@@ -253,3 +253,24 @@ def test_evaluate_with_overrides_and_missing_pairs():
         evaluate(bare)
     assert info.value.available == ["GPS"]
     assert isinstance(info.value, KeyError)
+
+
+def test_stats_identities_property():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    @settings(max_examples=60, deadline=None)
+    @given(st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=1, max_size=50),
+           st.floats(-50, 50, allow_nan=False))
+    def check(errors, offset):
+        e = np.asarray(errors)
+        actual = np.full(e.size, 100.0 + offset)
+        s = error_stats(actual + e, actual, unit="m")
+        assert s.rmse ** 2 == pytest.approx(s.std_error ** 2 + s.bias ** 2, rel=1e-9, abs=1e-9)
+        assert s.mean_abs_error <= s.rmse + 1e-9 and s.rmse <= s.max_abs_error + 1e-9
+        assert s.p95_abs_error <= s.max_abs_error + 1e-12
+        a = wrap_deg(e)
+        assert np.all((a > -180) & (a <= 180))
+        np.testing.assert_allclose(np.cos(np.radians(a)), np.cos(np.radians(e)), atol=1e-9)
+
+    check()

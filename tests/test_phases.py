@@ -3,14 +3,12 @@ DataFlash writer and read back, and the real logs (table in docs/phases_real_log
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pandas as pd
 import pytest
 
 import flightlog
-from evaluation.phases import (PhaseParameters, flights_from_phases, parse_phase_spec, segment, segment_log)
+from evaluation.phases import flights_from_phases, parse_phase_spec, segment, segment_log
 from flightlog.errors import UsageError
 from flightlog.log import ArmingChange, Event, FlightLog, ModeChange, SourceInfo
 
@@ -185,7 +183,7 @@ def test_rover_gets_one_flight_phase():
 # --------------------------------------------------------------------------- written .bin logs
 
 
-def _write_flight(path, height_pts, events, t_end, modes=()):
+def _write_flight(path, height_pts, events, t_end, modes=(), arm_as_ev=False):
     from flightlog.formats.dataflash_writer import write_dataflash
 
     t = np.arange(0.0, t_end, 0.1).round(6)
@@ -198,16 +196,19 @@ def _write_flight(path, height_pts, events, t_end, modes=()):
                          "TAlt": z, "DCRt": np.zeros(n, np.int16), "CRt": np.zeros(n, np.int16), "time_s": t})
     att = pd.DataFrame({"TimeUS": us, "DesRoll": z + 1, "Roll": z, "DesPitch": z, "Pitch": z, "DesYaw": z,
                         "Yaw": z, "AEKF": np.full(n, 3, np.uint8), "time_s": t})
-    ev_t = np.array([e[0] for e in events if e[1] not in (10, 11)])
-    ev = pd.DataFrame({"TimeUS": (ev_t * 1e6).astype(np.int64),
-                       "Id": np.array([e[1] for e in events if e[1] not in (10, 11)], np.uint8), "time_s": ev_t})
-    arm_ev = [e for e in events if e[1] in (10, 11)]
+    in_ev = sorted(e for e in events if arm_as_ev or e[1] not in (10, 11))
+    ev_t = np.array([e[0] for e in in_ev])
+    ev = pd.DataFrame({"TimeUS": (ev_t * 1e6).astype(np.int64), "Id": np.array([e[1] for e in in_ev], np.uint8),
+                       "time_s": ev_t})
+    arm_ev = [] if arm_as_ev else [e for e in events if e[1] in (10, 11)]
     arm_t = np.array([e[0] for e in arm_ev])
     arm = pd.DataFrame({"TimeUS": (arm_t * 1e6).astype(np.int64),
                         "ArmState": np.array([e[1] == 10 for e in arm_ev], np.uint8),
                         "ArmChecks": np.zeros(len(arm_ev), np.uint32), "Forced": np.zeros(len(arm_ev), np.uint8),
                         "Method": np.zeros(len(arm_ev), np.uint8), "time_s": arm_t})
-    frames = {"CTUN": ctun, "ATT": att, "EV": ev, "ARM": arm}
+    frames = {"CTUN": ctun, "ATT": att, "EV": ev}
+    if arm_ev:
+        frames["ARM"] = arm
     if modes:
         mt = np.array([m[0] for m in modes])
         frames["MODE"] = pd.DataFrame({"TimeUS": (mt * 1e6).astype(np.int64),
@@ -232,6 +233,24 @@ def test_written_log_round_trip_two_flights(tmp_path):
     assert f2["takeoff"][0] == pytest.approx(214.0, abs=0.01)
     assert f2["land"][0] == pytest.approx(270.0, abs=0.01)  # LAND mode entered at 270 s
     assert f2["land"][1] == pytest.approx(307.0, abs=0.01)
+
+
+def test_written_log_ev_arming_with_chatter(tmp_path):
+    height, events = one_flight()
+    chatter = [(14.0, 28), (14.3, 18), (15.0, 28), (103.5, 28), (104.0, 18), (104.2, 28), (106.0, 18)]
+    events = [e for e in events if e[1] not in (28, 18)] + chatter
+    path = tmp_path / "chatter.bin"
+    _write_flight(path, height, events, 120, arm_as_ev=True)
+    log = flightlog.read(path)
+    assert "ARM" not in log.messages
+    flights = segment(log)
+    assert len(flights) == 1
+    f = flights[0]
+    assert (f.start_s, f.end_s) == (10.0, 110.0)
+    ph = phases_of(f)
+    assert ph["takeoff"][0] == pytest.approx(13.0, abs=0.01)
+    assert ph["flight"] == (pytest.approx(25.0, abs=2.0), pytest.approx(85.0, abs=2.0))
+    assert ph["land"][1] == pytest.approx(107.0, abs=0.01)
 
 
 # --------------------------------------------------------------------------- real logs

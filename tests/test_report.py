@@ -331,7 +331,7 @@ def test_replay_section_from_a_replay_document(logs_dir):
            "runs": [{"name": "recorded", "flights": flights, "fidelity": {}},
                     {"name": "hybrid", "flights": flights,
                      "fidelity": {"x": {"rmse": 0.123456789, "unit": "m"}, "roll": {"rmse": 1.5, "unit": "deg"}}}]}
-    inputs = dataclasses.replace(inputs, replay_requested=("hybrid",), replay=doc, replay_logs={"hybrid": log})
+    inputs = dataclasses.replace(inputs, replay_requested=("hybrid",), replay=doc, replay_pairs={"hybrid": inputs.pairs})
     html = render(build_context(log, inputs, max_figure_flights=1))
     replay = _section(html, "replay")
     assert 'data-value="0.123456789"' in replay and "0.1235 m" in replay

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from evaluation.signals import (AXES, SignalParameters, data_sufficiency, discover, extract, signal_pairs)
+from evaluation.signals import AXES, SignalParameters, data_sufficiency, discover, signal_pairs
 from flightlog.log import Firmware, FlightLog, MessageFormat, SourceInfo
 
 NO_SETTLE = SignalParameters(mode_settle_s=0.0, ekf_reset_settle_s=0.0)
@@ -78,6 +78,15 @@ def test_ntun_and_31_attitude():
     assert pairs["roll"].spec.desired == "ATT.RollIn" and pairs["roll"].error[0] == pytest.approx(2.0)
     assert pairs["yaw"].spec.desired == "ATT.NavYaw" and pairs["yaw"].error[0] == pytest.approx(-10.0)
     assert "z" not in pairs and "alt" not in pairs
+
+
+def test_31_ctun_climb_rate_and_psc_z():
+    log = _log({"CTUN": _frame(T, BarAlt=5, WPAlt=0, DCRate=50, CRate=20),
+                "PSCZ": _frame(T, TPZ=3, PZ=2.5, DVZ=0, TVZ=1, VZ=0.5)})
+    pairs = signal_pairs(log, params=NO_SETTLE)
+    assert pairs["climb"].spec.desired == "CTUN.DCRate" and pairs["climb"].error[0] == pytest.approx(0.3)
+    assert pairs["z"].spec.desired == "PSCZ.TPZ" and pairs["z"].error[0] == pytest.approx(0.5)
+    assert pairs["vz"].spec.desired == "PSCZ.TVZ" and pairs["vz"].error[0] == pytest.approx(0.5)
 
 
 def _tlog_frame(t, **cols):

@@ -9,7 +9,9 @@ from __future__ import annotations
 import math
 from typing import Any, Sequence
 
-from evaluation.compare import Comparison, compare_groups
+import pandas as pd
+
+from evaluation.compare import MIN_TEST_SIZE, Comparison, compare_groups
 from flightlog.batch.grouping import assign_groups, group_logs, group_params
 from flightlog.batch.store import STATISTICS, ResultStore
 from flightlog.errors import UsageError
@@ -21,31 +23,61 @@ MAX_PARAM_ROWS = 40
 
 def compare_store(store: ResultStore, *, by: str = "firmware", statistic: str = "mean_abs_error",
                   baseline: str | None = None, seed: int = 0, n_resamples: int = 2000,
-                  alpha: float = 0.05) -> dict[str, Any]:
+                  alpha: float = 0.05, axes: Sequence[str] | None = None,
+                  phases: Sequence[str] | None = None) -> dict[str, Any]:
     """Group the stored flights ``by`` a key and compare them; returns the comparison document.
 
-    Raises :class:`~flightlog.errors.UsageError` for an unknown statistic or baseline.
+    ``axes`` / ``phases`` restrict the comparison to those axes (``roll``, ``alt``, ...) and
+    phases (``takeoff``, ``flight``, ``land``); the multiple-test adjustment then covers only
+    the cells compared. Raises :class:`~flightlog.errors.UsageError` for an unknown statistic,
+    baseline, axis or phase.
     """
     if statistic not in STATISTICS:
         raise UsageError(f"--metric must be one of {', '.join(STATISTICS)}, not {statistic!r}")
     rows = store.metric_rows()
+    for column, wanted, option in (("axis", axes, "--axes"), ("phase", phases, "--phases")):
+        if wanted:
+            unknown = sorted(set(wanted) - set(rows[column]))
+            if unknown and not rows.empty:
+                raise UsageError(f"{option}: no stored metrics for {', '.join(unknown)}; "
+                                 f"stored: {', '.join(sorted(set(rows[column])))}")
+            rows = rows[rows[column].isin(list(wanted))]
     failures = store.failures().to_dict("records")
     if rows.empty:
         return _empty_document(by, statistic, store, failures)
+    rows, unpaired = paired_with_recorded(rows)
     grouped, order = assign_groups(rows, by)
     if baseline is not None and baseline not in order:
         raise UsageError(f"--baseline {baseline!r} is not a group; groups are: {'; '.join(order)}")
     params = group_params(grouped, store.params(grouped["log_id"].unique()))
     comparison = compare_groups(grouped, statistic=statistic, baseline=baseline, group_order=order, seed=seed,
                                 n_resamples=n_resamples, alpha=alpha, group_params=params)
-    return comparison_document(comparison, by=by, logs=group_logs(grouped), failures=failures,
-                               database=store.path)
+    document = comparison_document(comparison, by=by, logs=group_logs(grouped), failures=failures,
+                                   database=None if store.path == ":memory:" else store.path)
+    if unpaired:
+        document["notes"].append(f"{unpaired} replay metric(s) without a recorded counterpart (same log, flight, "
+                                 "phase and axis) were left out, so every run covers the same flights")
+    return document
+
+
+def paired_with_recorded(rows: pd.DataFrame) -> tuple[pd.DataFrame, int]:
+    """Keep a replay run's metric only where the recorded run of the same log has the same
+    (flight, phase, axis, quantity); returns (rows, number left out)."""
+    from flightlog.batch.results import RECORDED
+
+    if rows.empty or (rows["run"] == RECORDED).all():
+        return rows, 0
+    keys = ["log_id", "flight_index", "phase", "axis", "quantity"]
+    recorded = rows.loc[rows["run"] == RECORDED, keys].drop_duplicates()
+    marked = rows.merge(recorded.assign(_has_recorded=True), on=keys, how="left")
+    keep = (marked["run"] == RECORDED) | marked["_has_recorded"].fillna(False).astype(bool)
+    return rows[keep.to_numpy()].reset_index(drop=True), int((~keep).sum())
 
 
 def _empty_document(by: str, statistic: str, store: ResultStore, failures: list) -> dict[str, Any]:
-    return {"schema": SCHEMA, "database": store.path, "by": by, "statistic": statistic, "baseline": None,
+    return {"schema": SCHEMA, "database": None if store.path == ":memory:" else store.path, "by": by, "statistic": statistic, "baseline": None,
             "groups": [], "tests": [], "param_differences": [], "failures": _failures(failures),
-            "notes": ["no stored metrics to compare"]}
+            "notes": []}
 
 
 def _failures(records: list[dict]) -> list[dict]:
@@ -151,7 +183,8 @@ def render_text(document: dict) -> str:
     by, stat = document["by"], document["statistic"]
     out.append(f"comparison by {by}: {stat} per flight; median [95% bootstrap CI]; "
                f"p = Mann-Whitney U vs baseline; p adj = {document.get('method', {}).get('correction', 'holm')} "
-               f"({sum(1 for t in document['tests'] if t['p_value'] is not None)} test(s))")
+               f"({_n_tested(document)} test(s))")
+    out += [f"note: {note}" for note in document.get("notes", [])]
     if not document["groups"]:
         out.append("no stored metrics to compare")
     else:
@@ -179,7 +212,10 @@ def render_text(document: dict) -> str:
     significant = document.get("significant", [])
     out.append("")
     if document["groups"]:
-        if significant:
+        if not _n_tested(document):
+            out.append(f"no test could be run: a test needs at least {MIN_TEST_SIZE} flights with values in both "
+                       "the group and the baseline")
+        elif significant:
             out.append(f"significant differences (adjusted p < {document['method']['alpha']}):")
             for t in significant:
                 direction = "higher" if t["median_difference"] > 0 else "lower"
@@ -190,12 +226,7 @@ def render_text(document: dict) -> str:
     diffs = document["param_differences"]
     if diffs:
         out.append("")
-        out.append(f"parameter differences ({len(diffs)}):")
-        keys = [g["key"] for g in document["groups"]]
-        rows = [[d["name"], *(_values(d["values"].get(k)) for k in keys)] for d in _gains_first(diffs)[:MAX_PARAM_ROWS]]
-        out += ["  " + line for line in _table(["parameter", *keys], rows, [False] * (len(keys) + 1))]
-        if len(diffs) > MAX_PARAM_ROWS:
-            out.append(f"  ... and {len(diffs) - MAX_PARAM_ROWS} more (see --json)")
+        out += _param_lines(diffs, [g["key"] for g in document["groups"]])
     reports = [(g["key"], log["path"], log["report"]) for g in document["groups"] for log in g["logs"] if log["report"]]
     if reports:
         out.append("")
@@ -209,13 +240,48 @@ def render_text(document: dict) -> str:
     return "\n".join(out) + "\n"
 
 
+def _n_tested(document: dict) -> int:
+    return sum(1 for t in document["tests"] if isinstance(t["p_value"], float) and math.isfinite(t["p_value"]))
+
+
 def _values(values: list | None) -> str:
     if values is None:
         return "-"
-    return ", ".join("absent" if v is None else _f(v, 6) for v in values) or "-"
+    return ", ".join("absent" if v is None else f"{v:.6g}" for v in values) or "-"
 
 
 def _gains_first(diffs: list[dict]) -> list[dict]:
-    from flightlog.batch.params import GAIN_PATTERN
+    """Controller gains (and replay-run gains ``run.name``) first, then the other tuning
+    parameters, then the volatile ones (statistics, calibration), each by name."""
+    from flightlog.batch.params import GAIN_PATTERN, VOLATILE_PATTERN
 
-    return sorted(diffs, key=lambda d: (not ("." in d["name"] or GAIN_PATTERN.match(d["name"])), d["name"]))
+    def rank(d: dict) -> tuple:
+        name = d["name"]
+        gain = "." in name or bool(GAIN_PATTERN.match(name))
+        return (0 if gain else 2 if VOLATILE_PATTERN.search(name) else 1, name)
+
+    return sorted(diffs, key=rank)
+
+
+#: groups beyond which parameter differences are listed one line per parameter, not as columns
+WIDE_PARAM_GROUPS = 4
+
+
+def _param_lines(diffs: list[dict], keys: list[str]) -> list[str]:
+    from flightlog.batch.params import VOLATILE_PATTERN
+
+    shown = [d for d in _gains_first(diffs) if not VOLATILE_PATTERN.search(d["name"])][:MAX_PARAM_ROWS]
+    lines = [f"parameter differences ({len(diffs)}; controller gains first):"]
+    if len(keys) <= WIDE_PARAM_GROUPS:
+        rows = [[d["name"], *(_values(d["values"].get(k)) for k in keys)] for d in shown]
+        lines += ["  " + line for line in _table(["parameter", *keys], rows, [False] * (len(keys) + 1))]
+    else:
+        for d in shown:
+            present = [f"{k} = {_values(d['values'][k])}" for k in keys
+                       if d["values"].get(k) not in (None, [None])]
+            absent = len(keys) - len(present)
+            lines.append(f"  {d['name']}: " + "; ".join(present) + (f" (absent in {absent} groups)" if absent else ""))
+    hidden = len(diffs) - len(shown)
+    if hidden:
+        lines.append(f"  ... and {hidden} more, including statistics and calibration values (see --json)")
+    return lines

@@ -51,6 +51,15 @@ def sniff_file(path: Path) -> tuple[str | None, str]:
     return fmt, ""
 
 
+def report_beside(path: str | os.PathLike) -> str | None:
+    """The HTML report of a log when one lies beside it (``LOG.html`` or ``LOG.bin.html``)."""
+    p = Path(path)
+    for candidate in (p.with_suffix(".html"), p.with_name(p.name + ".html")):
+        if candidate.is_file():
+            return str(candidate)
+    return None
+
+
 def _walk(root: Path) -> Iterable[Path]:
     for dirpath, dirnames, filenames in os.walk(root):
         dirnames.sort()

@@ -14,6 +14,7 @@ from typing import Mapping
 
 import pandas as pd
 
+from flightlog.batch.discover import report_beside
 from flightlog.batch.results import RECORDED
 from flightlog.errors import UsageError
 
@@ -98,11 +99,7 @@ def find_report(path: str, known: object = None) -> str | None:
     beside the log (``LOG.html`` or ``LOG.bin.html``)."""
     if isinstance(known, str) and known and Path(known).is_file():
         return known
-    p = Path(path)
-    for candidate in (p.with_suffix(".html"), p.with_name(p.name + ".html")):
-        if candidate.is_file():
-            return str(candidate)
-    return None
+    return report_beside(path)
 
 
 def group_params(rows: pd.DataFrame, params_by_log: Mapping[int, Mapping[str, float]]) -> dict[str, list[dict]]:

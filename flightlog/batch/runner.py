@@ -11,11 +11,12 @@ import hashlib
 import os
 import time
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
-from flightlog.batch.discover import Discovery
+from flightlog.batch.discover import Discovery, report_beside
 from flightlog.batch.results import RECORDED, LogFailure, LogResult, LogTask
 from flightlog.batch.store import ResultStore
 from flightlog.batch.worker import evaluate_log
@@ -51,15 +52,6 @@ def file_sha256(path: str | Path) -> str:
         for chunk in iter(lambda: handle.read(1 << 22), b""):
             digest.update(chunk)
     return digest.hexdigest()
-
-
-def report_beside(path: str | Path) -> str | None:
-    """The HTML report of a log when one lies beside it (``LOG.html`` or ``LOG.bin.html``)."""
-    p = Path(path)
-    for candidate in (p.with_suffix(".html"), p.with_name(p.name + ".html")):
-        if candidate.is_file():
-            return str(candidate)
-    return None
 
 
 def plan_tasks(discovery: Discovery, store: ResultStore, *, tool_version: str, runs: Sequence[str],
@@ -185,22 +177,42 @@ def _size(task: LogTask) -> int:
 
 def _lost(task: LogTask, exc: BaseException) -> LogFailure:
     """A log whose worker died (or was lost) before returning anything."""
-    return LogFailure(task, type(exc).__name__, f"{task.path}: worker lost while evaluating ({exc})")
+    return LogFailure(task, type(exc).__name__,
+                      f"{task.path}: the worker process died while evaluating this log ({exc or type(exc).__name__})")
 
 
 def _run_pool(tasks: Sequence[LogTask], jobs: int, record: Callable[[LogResult | LogFailure], None]) -> None:
+    """Evaluate in a process pool. When a worker dies (a crash in native code), the pool breaks
+    and every unfinished log comes back lost; those are then retried one per fresh single-worker
+    pool, so only the log that kills its worker is recorded as failed."""
+    lost = _pool_pass(tasks, jobs, record)
+    for task in lost:
+        if _pool_pass([task], 1, record):
+            record(_lost(task, BrokenProcessPool("worker exited")))
+
+
+def _pool_pass(tasks: Sequence[LogTask], jobs: int,
+               record: Callable[[LogResult | LogFailure], None]) -> list[LogTask]:
+    """One pool over ``tasks``; returns the tasks lost to a broken pool (not recorded)."""
     if not tasks:
-        return
-    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
+        return []
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)))
+    lost: list[LogTask] = []
+    try:
         futures: dict[Future, LogTask] = {pool.submit(evaluate_log, task): task for task in tasks}
-        try:
-            for future in as_completed(futures):
-                exc = future.exception()
-                record(_lost(futures[future], exc) if exc is not None else future.result())
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
+        for future in as_completed(futures):
+            exc = future.exception()
+            if isinstance(exc, BrokenProcessPool):
+                lost.append(futures[future])
+            elif exc is not None:
+                record(_lost(futures[future], exc))
+            else:
+                record(future.result())
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
+    return lost
 
 
 def _run_dask(tasks: Sequence[LogTask], address: str, record: Callable[[LogResult | LogFailure], None]) -> None:

@@ -86,20 +86,40 @@ def _flights_only(document: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _replay_runs(log: Any, names: tuple[str, ...]) -> list[RunResult]:
-    """Replay runs of ``log`` through each controller in ``names`` (flightlog.replay/1 shape)."""
-    from replay.simulate import replay_document
+    """Replay runs of ``log`` through each controller in ``names`` (``replay.log_replay``, full
+    mode where the log has position targets, else attitude mode), with each run's gains."""
+    from replay.log_replay import replay_log
+    from replay.mission import make_controller
 
-    document = replay_document(log, controllers=[name.replace("_", "-") for name in names])
+    result = replay_log(log, mode="full", controllers=[name.replace("_", "-") for name in names])
+    document = result.to_dict()
     by_name = {run.get("name"): run for run in document.get("runs", ())}
     runs = []
     for name in names:
         run = by_name.get(name)
         if run is None:
             raise LookupError(f"replay produced no {name!r} run (it produced {', '.join(map(str, by_name)) or 'none'})")
+        gains = make_controller(name.replace("_", "-"), result.vehicle, log.params).describe().get("gains", {})
         runs.append(RunResult(
             name,
-            {"schema": document.get("schema"), "flights": list(run.get("flights", ())), "issues": []},
-            gains={str(k): float(v) for k, v in (run.get("gains") or {}).items()},
+            {"schema": document.get("schema"), "mode": document.get("mode"), "flights": list(run.get("flights", ())),
+             "issues": list(document.get("issues", ()))},
+            gains=flatten_gains(gains),
             fidelity=run.get("fidelity"),
         ))
     return runs
+
+
+def flatten_gains(gains: Mapping[str, Any]) -> dict[str, float]:
+    """``{"c1": (8, 8, 4), "tilt_max_deg": 35}`` -> ``{"c1_roll": 8, ..., "tilt_max_deg": 35}``
+    (3-vectors are per axis: roll, pitch, yaw for attitude gains, N, E, D for position gains)."""
+    out: dict[str, float] = {}
+    position = {"kp", "ki", "kd"}
+    for key, value in gains.items():
+        if isinstance(value, (list, tuple)):
+            labels = ("n", "e", "d") if key in position else ("roll", "pitch", "yaw")
+            for i, v in enumerate(value):
+                out[f"{key}_{labels[i] if len(value) == 3 else i}"] = float(v)
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            out[key] = float(value)
+    return out

@@ -27,6 +27,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--baseline", metavar="KEY", help="group the others are tested against (default: the first)")
     p.add_argument("--metric", choices=STATISTICS, default="mean_abs_error",
                    help="per-flight statistic compared (default: mean_abs_error)")
+    p.add_argument("--axes", metavar="LIST", help="compare only these axes (comma separated, e.g. roll,pitch,yaw,alt)")
+    p.add_argument("--phases", metavar="LIST", help="compare only these phases (comma separated: takeoff,flight,land)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
     p.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples (default 2000)")
     p.add_argument("--alpha", type=float, default=0.05, help="significance level (default 0.05)")
@@ -49,6 +51,10 @@ def _evaluate_logs(args: argparse.Namespace, store) -> None:
               file=sys.stderr)
 
 
+def _names(text: str | None) -> list[str] | None:
+    return [t.strip() for t in text.split(",") if t.strip()] if text else None
+
+
 def run(args: argparse.Namespace) -> int:
     from flightlog.batch import ResultStore
     from flightlog.batch.comparison import compare_store, render_text
@@ -64,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
         if args.logs:
             _evaluate_logs(args, store)
         document = compare_store(store, by=args.by, statistic=args.metric, baseline=args.baseline,
-                                 seed=args.seed, n_resamples=args.resamples, alpha=args.alpha)
+                                 seed=args.seed, n_resamples=args.resamples, alpha=args.alpha,
+                                 axes=_names(args.axes), phases=_names(args.phases))
     if args.json:
         write_text(dumps(document), args.output)
     elif args.output:

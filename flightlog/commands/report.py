@@ -29,7 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="explicit phases in seconds since boot, e.g. takeoff=0:200,flight=200:1250,land=1250:1500")
     p.add_argument("--vehicle", metavar="FILE.toml", help="vehicle parameters for the replay (TOML)")
     p.add_argument("--no-figures", action="store_true", help="tables only (faster, smaller)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--quiet", action="store_true", help="nothing on stderr but errors")
     p.set_defaults(run=run)
 
 
@@ -65,5 +65,6 @@ def run(args: argparse.Namespace) -> int:
     html_path, json_path = write_report(log, output, phases_spec=args.phases, replay=replay,
                                         vehicle_file=args.vehicle, figures=not args.no_figures, progress=say)
     say("done")
-    print(f"wrote {html_path} and {json_path}", file=sys.stderr)
+    if not args.quiet:
+        print(f"wrote {html_path} and {json_path}", file=sys.stderr)
     return 0

@@ -1,9 +1,12 @@
 """Reader of binary DataFlash logs (``.bin``): exact as pymavlink 2.4.50, without a Python object
 per message.
 
-Pipeline: pre-scan the FMT records like pymavlink's indexer (:mod:`df_walk`), walk every record
-sequentially in compiled code (offsets and types only), then per message definition copy the
-payload fields column-major in one pass and view them as numpy columns (:mod:`df_decode`).
+Pipeline (compiled kernels in :mod:`df_walk`): walk every record sequentially (offsets and type
+ids only; pymavlink's FMT pre-scan is added only when the walk had to skip bytes, the one case
+where it can matter), group the records per message definition with a counting sort, then copy
+every field of every record into one buffer of contiguous column runs (file processed in
+cache-sized chunks) and view those runs as numpy columns (:mod:`df_decode`); strings are decoded
+once per distinct value. Definitions and units come from :mod:`df_meta`.
 Damage never raises: skipped spans, unusable FMTs and a truncated tail become
 :class:`~flightlog.log.ParseIssue` entries (:mod:`df_issues`).
 """
@@ -29,12 +32,13 @@ from flightlog.formats.df_walk import (
     CHAR_SIZES,
     END_TRUNCATED,
     fill_time,
-    scatter_fields,
+    order_by_type,
     prescan_fmt_offsets,
+    scatter_fields,
     walk_records,
 )
 from flightlog.formats.dfformat import FMT_LENGTH, FMT_TYPE
-from flightlog.log import ISSUE_BAD_FORMAT, ISSUE_NOTE, MessageFormat, ParsedLog, ParseIssue
+from flightlog.log import ISSUE_BAD_FORMAT, ISSUE_NOTE, ISSUE_TIME, MessageFormat, ParsedLog, ParseIssue
 
 #: decoded whatever ``messages`` asks for: the model needs them (GPS for TimeMS-era time)
 METADATA_MESSAGES = frozenset(
@@ -145,7 +149,7 @@ def _walk_log(buf: np.ndarray, issues: list[ParseIssue]):
     segments: dict[int, list[_Segment]] = {}
     walk = walk_records(buf, np.zeros(256, dtype=np.int64), CHAR_SIZES, True)
     if len(walk[2]):
-        segments = _initial_segments(buf, issues)
+        segments = _initial_segments(buf)
         initial_lengths = np.zeros(256, dtype=np.int64)
         for type_id, segs in segments.items():
             d = segs[0].definition
@@ -164,18 +168,16 @@ def _as_uint8(buffer) -> np.ndarray:
     return np.frombuffer(buffer, dtype=np.uint8)
 
 
-def _initial_segments(buf: np.ndarray, issues: list[ParseIssue]) -> dict[int, list[_Segment]]:
+def _initial_segments(buf: np.ndarray) -> dict[int, list[_Segment]]:
     """Per type id the definition pymavlink starts its walk with (the last pre-scanned FMT)."""
     offsets = prescan_fmt_offsets(buf)
-    whole = offsets[offsets + FMT_LENGTH <= len(buf)]
-    if len(whole) < len(offsets):  # pymavlink stops reading FMTs at the first cut-short one
-        whole = offsets[: int(np.argmax(offsets + FMT_LENGTH > len(buf)))]
+    cut = np.flatnonzero(offsets + FMT_LENGTH > len(buf))
+    if len(cut):  # pymavlink stops reading FMTs at the first cut-short one
+        offsets = offsets[: cut[0]]
     segments: dict[int, list[_Segment]] = {}
-    for off, d in zip(whole.tolist(), df_meta.parse_fmt_records(buf, whole)):
-        if d.type_id == FMT_TYPE:
-            continue
-        segments[d.type_id] = [_Segment(-1, d)]
-        _ = off
+    for d in df_meta.parse_fmt_records(buf, offsets):
+        if d.type_id != FMT_TYPE:
+            segments[d.type_id] = [_Segment(-1, d)]
     return segments
 
 
@@ -225,8 +227,7 @@ def _span_issues(buf, skip_start, skip_end, segments) -> list[ParseIssue]:
 
 def _group_records(rec_off, rec_type, segments) -> dict[str, list[tuple[Definition, np.ndarray]]]:
     """Record indices (into the walk's arrays) per message name and definition, file order."""
-    order = np.argsort(rec_type, kind="stable")
-    counts = np.bincount(rec_type, minlength=256)
+    order, counts = order_by_type(rec_type)
     bounds = np.concatenate(([0], np.cumsum(counts)))
     groups: dict[str, list[tuple[Definition, np.ndarray]]] = {}
     for type_id in np.flatnonzero(counts).tolist():
@@ -293,13 +294,18 @@ def _decode(buf, rec_off, groups, wanted, n_records, issues):
         t = _time_values(d, cols)
         if t is not None:
             time_rec[idx] = t
-    fill_time(time_rec)
+            if full:
+                cols["time_s"] = t
+    if not fill_time(time_rec):
+        issues.append(ParseIssue(ISSUE_TIME, None, 0,
+                                 "no record has a TimeUS / TimeMS (or GPS T) column: time_s is NaN"))
     frames: dict[str, pd.DataFrame] = {}
     formats: dict[str, MessageFormat] = {}
     for msg_name, parts in decoded.items():
         pieces = []
         for d, idx, cols in parts:
-            cols["time_s"] = time_rec[idx]
+            if "time_s" not in cols:  # no own time column: inherited from the records before
+                cols["time_s"] = time_rec[idx]
             pieces.append((idx, pd.DataFrame(cols, copy=False)))
         if len(pieces) == 1:
             frame = pieces[0][1]

@@ -303,3 +303,20 @@ def scatter_fields(buf, offsets, group_start, field_first, field_count, field_sr
             ptr[g] = p1
         chunk_end += chunk_bytes
     return out
+
+
+@njit(cache=True)
+def order_by_type(rec_type):
+    """Stable counting sort of record indices by type id: (order, counts per type id)."""
+    counts = np.zeros(256, dtype=np.int64)
+    for i in range(rec_type.shape[0]):
+        counts[rec_type[i]] += 1
+    pos = np.zeros(256, dtype=np.int64)
+    for t in range(1, 256):
+        pos[t] = pos[t - 1] + counts[t - 1]
+    order = np.empty(rec_type.shape[0], dtype=np.int64)
+    for i in range(rec_type.shape[0]):
+        t = rec_type[i]
+        order[pos[t]] = i
+        pos[t] += 1
+    return order, counts

@@ -37,8 +37,8 @@ class ReportInputs:
         Replay run names asked for (empty: no replay section).
     replay : dict or None
         The ``flightlog.replay/1`` document.
-    replay_logs : dict
-        Run name -> FlightLog-shaped simulated result, for overlays.
+    replay_pairs : dict
+        Run name -> (axis -> SignalPair) of the simulated run, for overlays.
     notes : list of str
         Why something could not be computed (shown in the report).
     """
@@ -49,7 +49,7 @@ class ReportInputs:
     evaluation: Any = None
     replay_requested: tuple[str, ...] = ()
     replay: dict | None = None
-    replay_logs: dict = field(default_factory=dict)
+    replay_pairs: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
 
 
@@ -108,13 +108,13 @@ def analyse(log: FlightLog, *, phases_spec: str | None = None, replay: Sequence[
         pairs = dict(ev.pairs)
     doc = json_safe(doc)
     notes: list[str] = []
-    replay_doc, replay_logs = None, {}
+    replay_doc, replay_pairs = None, {}
     if replay:
         say("replay")
-        replay_doc, replay_logs, replay_notes = _run_replay(log, tuple(replay), phases_spec, vehicle_file)
+        replay_doc, replay_pairs, replay_notes = _run_replay(log, tuple(replay), phases_spec, vehicle_file)
         notes += replay_notes
     return ReportInputs(metrics=doc, pairs=pairs, sufficiency=list(sufficiency), evaluation=ev,
-                        replay_requested=tuple(replay), replay=replay_doc, replay_logs=replay_logs, notes=notes)
+                        replay_requested=tuple(replay), replay=replay_doc, replay_pairs=replay_pairs, notes=notes)
 
 
 def _log_info(log: FlightLog) -> dict:
@@ -126,13 +126,24 @@ def _log_info(log: FlightLog) -> dict:
 
 def _run_replay(log: FlightLog, runs: tuple[str, ...], phases_spec: str | None,
                 vehicle_file: str | None) -> tuple[dict | None, dict, list[str]]:
-    """The replay document and simulated logs; notes instead of a failure when replay is absent."""
+    """The ``flightlog.replay/1`` document and each run's aligned signal pairs (for overlays).
+
+    A log the replay cannot drive (no attitude setpoints, no throttle) gives a note instead of
+    a failure, so the rest of the report is still written.
+    """
+    from flightlog.errors import MissingMessageError
+    from flightlog.jsonout import json_safe
+    from replay.log_replay import replay_log
+    from replay.vehicle import load_vehicle
+
+    vehicle = load_vehicle(vehicle_file) if vehicle_file else None
     try:
-        from replay import report_api  # type: ignore[attr-defined]
-    except ImportError:
-        report_api = None
-    if report_api is None:
-        return None, {}, ["the replay package is not installed in this build, so no simulated runs "
-                          "could be compared."]
-    doc, logs = report_api.replay_for_report(log, runs=runs, phases_spec=phases_spec, vehicle_file=vehicle_file)
-    return doc, logs, []
+        result = replay_log(log, mode="full", controllers=runs, vehicle=vehicle)
+    except MissingMessageError as exc:
+        return None, {}, [f"the replay cannot run on this log: {exc}"]
+    notes = []
+    if phases_spec:
+        notes.append("the replay tables use the automatically found phases (the --phases override applies to "
+                     "the tracking tables above).")
+    run_pairs = {run.name: dict(run.evaluation.pairs) for run in result.runs}
+    return json_safe(result.to_dict()), run_pairs, notes

@@ -17,6 +17,7 @@ from typing import Callable
 
 import numpy as np
 
+from evaluation.metrics import DEFAULT_METRIC_PARAMETERS
 from flightlog.log import FlightLog
 from flightlog.report import figures as fig
 from flightlog.report import logsections
@@ -65,7 +66,7 @@ def _say(progress: Callable[[str], None] | None, stage: str) -> None:
 # --------------------------------------------------------------------------- sufficiency
 
 
-def sufficiency_section(rows: list, flights: list) -> dict:
+def sufficiency_section(rows: list, flights: list, log: FlightLog | None = None) -> dict:
     """Rows per axis plus, per report section, what is missing."""
     table = [r.to_dict() if hasattr(r, "to_dict") else dict(r) for r in rows]
     by_axis = {r["axis"]: r for r in table}
@@ -80,6 +81,15 @@ def sufficiency_section(rows: list, flights: list) -> dict:
                               for a in missing_axes)
             text = f"the log has no {', '.join(AXIS_LABELS.get(a, a) for a in missing_axes)} pair ({wants})."
         sections.append({"title": title, "missing": text})
+    if log is not None:
+        if not log.modes and not log.events:
+            sections.append({"title": "Timeline", "missing": "the log has no MODE / EV records (or HEARTBEAT "
+                                                             "mode changes), so the timeline shows no modes or events."})
+        if not log.arming:
+            sections.append({"title": "Flights", "missing": "the log has no arming records (ARM, EV 10/11, HEARTBEAT "
+                                                            "armed bit): flights are the airborne intervals."})
+        if not log.params:
+            sections.append({"title": "Controller gains", "missing": "the log has no PARM / PARAM_VALUE records."})
     note = None
     if not table:
         note = "no desired/actual pairs could be looked up for this log."
@@ -95,13 +105,25 @@ def _metric_index(flight: dict) -> dict[tuple[str, str], dict]:
     return {(ph["name"], m["axis"]): m for ph in flight["phases"] for m in ph["metrics"]}
 
 
-def paper_tables(flight: dict, sufficiency_rows: list) -> list[dict]:
+#: tables that do not apply to a vehicle type: key -> reason
+NOT_APPLICABLE = {
+    "rover": {"table2": "height tracking does not apply to a ground vehicle."},
+    "boat": {"table2": "height tracking does not apply to a boat."},
+}
+
+
+def paper_tables(flight: dict, sufficiency_rows: list, vehicle: str = "copter") -> list[dict]:
     """Tables I-III for one flight of the metrics document: rows (phase, axis)."""
     index = _metric_index(flight)
     axes_in_doc = {axis for (_, axis) in index}
     by_axis = {r["axis"]: r for r in sufficiency_rows}
     out = []
+    skip = NOT_APPLICABLE.get(vehicle, {})
     for key, title, groups, unit in PAPER_TABLES:
+        if key in skip:
+            out.append({"key": key, "title": f"{title}, flight {flight['index']}", "unit": unit, "rows": [],
+                        "note": skip[key]})
+            continue
         axes = next((g for g in groups if any(a in axes_in_doc for a in g)), groups[0])
         rows = []
         for ph in flight["phases"]:
@@ -134,6 +156,31 @@ def paper_tables(flight: dict, sufficiency_rows: list) -> list[dict]:
     return out
 
 
+def key_results(doc_flights: list[dict]) -> dict:
+    """Mean |e| in the ``flight`` phase per flight for the paper's axes (the summary's at-a-glance table)."""
+    axes: list[str] = []
+    for f in doc_flights:
+        for (_, axis) in _metric_index(f):
+            if axis in ("x", "y", "z", "alt", "roll", "pitch", "yaw") and axis not in axes:
+                axes.append(axis)
+    if "z" in axes and "alt" in axes:
+        axes.remove("alt")
+    order = ("x", "y", "z", "alt", "roll", "pitch", "yaw")
+    axes.sort(key=order.index)
+    units: dict[str, str] = {}
+    rows = []
+    for f in doc_flights:
+        index = _metric_index(f)
+        cells = []
+        for axis in axes:
+            m = index.get(("flight", axis)) or {}
+            units.setdefault(axis, m.get("unit", "")) if m else None
+            cells.append(m.get("mean_abs_error"))
+        rows.append({"index": f["index"], "cells": cells})
+    header = [{"label": AXIS_LABELS.get(a, a), "unit": units.get(a, "")} for a in axes]
+    return {"header": header, "rows": rows}
+
+
 def extended_rows(flight: dict) -> list[dict]:
     """Every metric of every phase of one flight (the extended table)."""
     rows = []
@@ -154,9 +201,13 @@ def extended_rows(flight: dict) -> list[dict]:
 # --------------------------------------------------------------------------- series for figures
 
 
-def _window(pair, lo: float, hi: float):
-    mask = pair.window(lo, hi)
-    return mask
+def _unwrap_deg(values: np.ndarray) -> np.ndarray:
+    """Unwrap a heading in degrees over its finite samples (NaN stay NaN)."""
+    out = values.copy()
+    ok = np.isfinite(values)
+    if ok.any():
+        out[ok] = np.degrees(np.unwrap(np.radians(values[ok])))
+    return out
 
 
 def _decimated(t: np.ndarray, y: np.ndarray, dt: float = float("nan")) -> tuple[np.ndarray, np.ndarray]:
@@ -171,7 +222,7 @@ def _phase_list(flight: dict) -> list[dict]:
 
 
 def _panel(pair, axis: str, lo: float, hi: float, flight: dict) -> dict | None:
-    mask = _window(pair, lo, hi)
+    mask = pair.window(lo, hi)
     if not mask.any():
         return None
     t = pair.time_s[mask]
@@ -179,11 +230,12 @@ def _panel(pair, axis: str, lo: float, hi: float, flight: dict) -> dict | None:
     actual = pair.actual[mask]
     valid = pair.valid[mask]
     error = np.where(valid, pair.error[mask], np.nan)
+    if pair.spec.heading:  # plot headings continuously instead of jumping at 0/360
+        desired = _unwrap_deg(desired)
+        actual = desired - pair.error[mask]
     # |e| as % of the phase's mean |actual| (the metric's own denominator), NaN where undefined
     percent = np.full(t.shape, np.nan)
     index = _metric_index(flight)
-    from evaluation.metrics import DEFAULT_METRIC_PARAMETERS
-
     floor = DEFAULT_METRIC_PARAMETERS.floor(pair.spec.unit)
     any_percent = False
     for ph in flight["phases"]:
@@ -193,7 +245,7 @@ def _panel(pair, axis: str, lo: float, hi: float, flight: dict) -> dict | None:
             continue
         mean_abs_actual = (m or {}).get("mean_abs_actual")
         if mean_abs_actual is None:
-            mean_abs_actual = float(np.mean(np.abs(actual[in_phase])))
+            mean_abs_actual = float(np.mean(np.abs(pair.actual[mask][in_phase])))
         if mean_abs_actual > floor:
             percent[in_phase] = np.abs(error[in_phase]) / mean_abs_actual * 100.0
             any_percent = True
@@ -351,7 +403,7 @@ def build_context(log: FlightLog, inputs: ReportInputs, *, figures: bool = True,
 
     doc = inputs.metrics
     doc_flights = list(doc.get("flights", []))
-    suff = sufficiency_section(inputs.sufficiency, doc_flights)
+    suff = sufficiency_section(inputs.sufficiency, doc_flights, log)
     _say(progress, "timeline")
     timeline = timeline_section(log, doc_flights, inputs.pairs, figures)
     ranked = sorted(doc_flights, key=lambda f: f["end_s"] - f["start_s"], reverse=True)
@@ -370,7 +422,7 @@ def build_context(log: FlightLog, inputs: ReportInputs, *, figures: bool = True,
             "duration": logsections.format_duration(f["end_s"] - f["start_s"]),
             "phases": [{"name": p["name"], "start_s": p["start_s"], "end_s": p["end_s"],
                         "source": p.get("source", ""), "reason": p.get("reason", "")} for p in f["phases"]],
-            "paper_tables": paper_tables(f, suff["rows"]),
+            "paper_tables": paper_tables(f, suff["rows"], log.vehicle),
             "extended": extended_rows(f),
             "figures": figs, "figure_notes": fig_notes,
             "response": response_section(f, inputs.pairs, f["index"] in with_figures),
@@ -390,6 +442,7 @@ def build_context(log: FlightLog, inputs: ReportInputs, *, figures: bool = True,
         "generator": f"flightlog {__version__}",
         "summary": logsections.summary_section(log, doc_flights),
         "flights_table": flights_table,
+        "key_results": key_results(doc_flights),
         "flights_notes": [],
         "sufficiency": suff,
         "timeline": timeline,

@@ -125,10 +125,10 @@ def timeline(*, t_range: tuple[float, float], modes: Sequence[dict], events: Seq
     span = max(t_range[1] - t_range[0], 1e-9)
     last_on_row = [-np.inf] * 4
     for ev in sorted(events, key=lambda e: e["time_s"]):
-        row = next((r for r in range(4) if ev["time_s"] - last_on_row[r] > 0.03 * span), None)
+        row = next((r for r in range(4) if ev["time_s"] > last_on_row[r]), None)
         if row is None:
             continue
-        last_on_row[row] = ev["time_s"] + 0.012 * span * len(ev["name"]) / 6
+        last_on_row[row] = ev["time_s"] + span * (0.0045 * len(ev["name"]) + 0.004)
         main.text(ev["time_s"], ymax - (ymax - ymin) * (0.03 + 0.075 * row), ev["name"], fontsize=6,
                   ha="left", va="top", color="#333333", clip_on=True,
                   bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.6, "pad": 0.5})
@@ -149,7 +149,7 @@ def tracking(panels: Sequence[dict], phases: Sequence[dict], title: str) -> Figu
     for ax, p in zip(axes[:, 0], panels):
         _shade_phases(ax, phases)
         ax.plot(p["t_desired"], p["desired"], color=DESIRED_COLOUR, linewidth=0.8, linestyle="--", label="desired")
-        ax.plot(p["t"], p["actual"], color=ACTUAL_COLOUR, linewidth=0.9, label="actual")
+        ax.plot(p["t"], p["actual"], color=ACTUAL_COLOUR, linewidth=0.9, label=p.get("actual_label", "actual"))
         for k, sim in enumerate(p.get("simulated", ())):
             ax.plot(sim["t"], sim["y"], color=SIM_COLOURS[k % len(SIM_COLOURS)], linewidth=0.8, label=sim["name"])
         ax.set_ylabel(f"{p['label']} ({p['unit']})", fontsize=8)
@@ -254,13 +254,14 @@ def step_responses(panels: Sequence[dict], title: str) -> FigureImage:
     return _encode(fig, title)
 
 
-def bars(groups: Sequence[str], series: dict[str, Sequence[float]], ylabel: str, title: str) -> FigureImage:
-    """Grouped bars (e.g. RMSE per axis for recorded vs each simulated run)."""
+def bars(groups: Sequence[str], series: dict[str, Sequence[float]], ylabel: str, title: str,
+         colours: Sequence[str] | None = None) -> FigureImage:
+    """Grouped bars (e.g. RMSE per axis for each simulated run); ``colours`` per series."""
     fig, axes = _new(2.8, 1, 1, top_in=0.5)
     ax = axes[0, 0]
     x = np.arange(len(groups))
     width = 0.8 / max(len(series), 1)
-    colours = (ACTUAL_COLOUR,) + SIM_COLOURS
+    colours = tuple(colours) if colours else (ACTUAL_COLOUR,) + SIM_COLOURS
     for k, (name, values) in enumerate(series.items()):
         vals = np.array([np.nan if v is None else v for v in values], dtype=float)
         ax.bar(x + (k - (len(series) - 1) / 2) * width, vals, width, label=name, color=colours[k % len(colours)])

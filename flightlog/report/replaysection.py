@@ -2,8 +2,8 @@
 
 Numbers come from the ``flightlog.replay/1`` document (``runs[*].flights`` have the metrics
 document's shape, ``runs[*].fidelity`` the RMSE of simulated vs recorded actual per axis).
-Overlays use the simulated FlightLog-shaped results through the same signal-pair lookup as
-the recorded log (:func:`evaluation.signals.signal_pairs`).
+Overlays use the aligned signal pairs of each simulated run (``ReportInputs.replay_pairs``,
+found in the simulated FlightLog by the same lookup as the recorded log's).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ def _labels():
 
 
 def _empty(requested: bool, notes: list[str]) -> dict:
-    return {"requested": requested, "lead": "", "notes": notes, "fidelity": [], "fidelity_axes": [],
+    return {"requested": requested, "lead": "", "notes": notes, "remarks": [], "fidelity": [], "fidelity_axes": [],
             "comparisons": [], "figures": []}
 
 
@@ -47,6 +47,7 @@ def section(inputs, doc_flights: list[dict], figures: bool) -> dict:
     out["lead"] = (f"Replay mode: {doc.get('mode', 'unknown')}. The logged setpoints were flown again through "
                    f"{', '.join(n for n in names if n != 'recorded') or 'no controller'} on the simulated vehicle; "
                    "'recorded' is the real flight.")
+    out["remarks"] = [str(i.get("message", "")) for i in doc.get("issues", []) if i.get("kind") == "replay"]
     # fidelity: RMSE of simulated vs recorded actual, per run and axis
     fid_axes: list[str] = []
     for r in runs:
@@ -100,6 +101,17 @@ def _index(flight: dict | None) -> dict[tuple[str, str], dict]:
     return {(ph["name"], m["axis"]): m for ph in flight.get("phases", []) for m in ph.get("metrics", [])}
 
 
+def _continuous_heading(y: np.ndarray, near: float | None) -> np.ndarray:
+    """Unwrap a heading (deg) over its finite samples, shifted by whole turns to start near ``near``."""
+    out = y.astype(np.float64, copy=True)
+    ok = np.isfinite(out)
+    if ok.any():
+        out[ok] = np.degrees(np.unwrap(np.radians(out[ok])))
+        if near is not None and np.isfinite(near):
+            out[ok] -= 360.0 * np.round((out[ok][0] - near) / 360.0)
+    return out
+
+
 def _series(t: np.ndarray, y: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     if np.isfinite(dt) and dt > 0:
         t, y = break_gaps(t, y, 5 * dt)
@@ -107,14 +119,11 @@ def _series(t: np.ndarray, y: np.ndarray, dt: float) -> tuple[np.ndarray, np.nda
 
 
 def _figures(inputs, doc_flights: list[dict], fid_axes: list[str], runs: list[dict], labels: dict) -> list[dict]:
-    from evaluation.signals import signal_pairs
-
     images = []
-    if doc_flights and inputs.replay_logs:
+    if doc_flights and inputs.replay_pairs:
         flight = max(doc_flights, key=lambda f: f["end_s"] - f["start_s"])
         lo, hi = flight["start_s"], flight["end_s"]
-        sim_pairs = {name: signal_pairs(sim_log, axes=[a for a in OVERLAY_AXES if a in inputs.pairs])
-                     for name, sim_log in inputs.replay_logs.items()}
+        sim_pairs = inputs.replay_pairs
         panels = []
         for axis in OVERLAY_AXES:
             rec = inputs.pairs.get(axis)
@@ -123,8 +132,14 @@ def _figures(inputs, doc_flights: list[dict], fid_axes: list[str], runs: list[di
             m = rec.window(lo, hi)
             if not m.any():
                 continue
-            td, dd = _series(rec.time_s[m], rec.desired[m], rec.nominal_dt_s)
-            ta, aa = _series(rec.time_s[m], rec.actual[m], rec.nominal_dt_s)
+            desired, actual = rec.desired[m], rec.actual[m]
+            heading = rec.spec.heading
+            if heading:  # continuous headings: no jumps at 0/360
+                desired = _continuous_heading(desired, None)
+                actual = desired - rec.error[m]
+            start = desired[np.isfinite(desired)][0] if np.isfinite(desired).any() else None
+            td, dd = _series(rec.time_s[m], desired, rec.nominal_dt_s)
+            ta, aa = _series(rec.time_s[m], actual, rec.nominal_dt_s)
             sims = []
             for name, pairs in sim_pairs.items():
                 sp = pairs.get(axis)
@@ -132,10 +147,11 @@ def _figures(inputs, doc_flights: list[dict], fid_axes: list[str], runs: list[di
                     continue
                 sm = sp.window(lo, hi)
                 if sm.any():
-                    ts, ys = _series(sp.time_s[sm], sp.actual[sm], sp.nominal_dt_s)
+                    y_sim = _continuous_heading(sp.actual[sm], start) if heading else sp.actual[sm]
+                    ts, ys = _series(sp.time_s[sm], y_sim, sp.nominal_dt_s)
                     sims.append({"name": f"{name} (simulated)", "t": ts, "y": ys})
             panels.append({"label": labels.get(axis, axis), "unit": rec.spec.unit, "t_desired": td, "desired": dd,
-                           "t": ta, "actual": aa, "simulated": sims})
+                           "t": ta, "actual": aa, "simulated": sims, "actual_label": "recorded actual"})
         if panels:
             phases = [{"name": p["name"], "start_s": p["start_s"], "end_s": p["end_s"]} for p in flight["phases"]]
             image = fig.tracking(panels, phases, f"Flight {flight['index']}: recorded vs simulated")
@@ -144,7 +160,7 @@ def _figures(inputs, doc_flights: list[dict], fid_axes: list[str], runs: list[di
     if with_fid and fid_axes:
         series = {r["name"]: [(r["fidelity"].get(a) or {}).get("rmse") for a in fid_axes] for r in with_fid}
         image = fig.bars([labels.get(a, a) for a in fid_axes], series, "RMSE (axis unit)",
-                         "Fidelity: simulated vs recorded actual")
+                         "Fidelity: simulated vs recorded actual", colours=fig.SIM_COLOURS)
         images.append(_as_dict(image, "RMSE between each simulated and the recorded actual, per axis."))
     return images
 
