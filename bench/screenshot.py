@@ -4,6 +4,12 @@
     python bench/screenshot.py --log LOG [-o ...]      # make the report first (into a temp dir)
 
 Uses Debian's ``chromium`` with networking switched off; the page must render from itself alone.
+
+``docs/report_screenshot.png`` was made with::
+
+    flightlog simulate --scenario penstock --duration 600 -o /tmp/shot/penstock.bin
+    flightlog report /tmp/shot/penstock.bin -o /tmp/shot/penstock.html --replay hybrid,cascade-pid
+    python bench/screenshot.py /tmp/shot/penstock.html -o docs/report_screenshot.png
 Exit code 0 when the PNG exists and is not blank (enough distinct colours and non-white pixels).
 """
 

@@ -46,6 +46,11 @@ DISARM_METHOD_LANDED = 13
 PWM_MIN_US, PWM_MAX_US = 1000, 2000
 MOT_SPIN_MAX = 0.95
 
+#: boot-time records (PARM) are stamped here. No record may carry TimeUS < 256: pymavlink reads an
+#: FMTU record's TimeUS as its FmtType, and the writer stamps FMTU with the earliest time in the log.
+PARM_TIME_S = 0.05
+FIRST_RECORD_S = 0.001
+
 #: frame name -> ArduPilot's "Frame:" banner text
 FRAME_BANNERS = {"quad-x": "QUAD/X", "quad-plus": "QUAD/PLUS", "hexa-x": "HEXA/X"}
 
@@ -206,7 +211,7 @@ def mission_frames(*, params: Mapping[str, float], modes: Sequence, events: Sequ
     """PARM, MSG, VER, MODE, ARM and EV frames (``modes`` items have time_s, number, reason)."""
     frames: dict[str, pd.DataFrame] = {}
     names = sorted(params)
-    t_parm = np.zeros(len(names))
+    t_parm = np.full(len(names), PARM_TIME_S)
     frames["PARM"] = _frame(t_parm, {
         "Name": np.array(names, dtype=object),
         "Value": np.array([params[n] for n in names], dtype=np.float32),

@@ -25,7 +25,7 @@ from replay.controllers.base import Controller
 from replay.controllers.cascade_pid import CascadeGains, CascadePID
 from replay.controllers.hybrid_abs import HybridABS
 from replay.frames import (
-    FRAME_BANNERS, EventRecord, flight_log, mission_frames, state_frames, vehicle_params_as_parm,
+    FIRST_RECORD_S, FRAME_BANNERS, EventRecord, flight_log, mission_frames, state_frames, vehicle_params_as_parm,
 )
 from replay.plant import S_PD, S_VD, initial_state
 from replay.scenarios import Scenario
@@ -118,7 +118,8 @@ def fly(scenario: Scenario, controller: str = "hybrid", *, seed: int = 1, dt_s: 
         gain_params = CascadeGains(thr_hover=vehicle.hover_throttle).to_params()
     params = vehicle_params_as_parm(result, gain_params)
     params.update(vehicle_as_params(vehicle))
-    frames = state_frames(result, reference, position=True)
+    frames = {name: frame[frame["time_s"] >= FIRST_RECORD_S].reset_index(drop=True)
+              for name, frame in state_frames(result, reference, position=True).items()}
     events = [EventRecord(scenario.arm_s, EV_ARMED)]
     if result.liftoff_s is not None:
         events.append(EventRecord(result.liftoff_s, EV_NOT_LANDED))

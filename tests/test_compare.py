@@ -143,7 +143,7 @@ def test_compare_text_and_html(synthetic_db, capsys, tmp_path):
     text = capsys.readouterr().out
     assert "group (* = baseline)" in text and "* gains1" in text
     assert re.search(r"flight / roll angle \[deg\]", text)
-    assert "significant differences" in text and "gains2: flight roll angle higher" in text
+    assert "against the baseline gains1" in text and "gains2: flight roll angle higher" in text
     assert "ATC_RAT_RLL_P" in text
     page = tmp_path / "compare.html"
     assert main(["compare", "--db", str(synthetic_db), "--by", "label", "-o", str(page)]) == 0

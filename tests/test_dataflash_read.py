@@ -235,3 +235,11 @@ def test_log_without_any_time_column_says_so():
     assert log.messages["RAW"]["A"].tolist() == [1]
     assert log.messages["RAW"]["time_s"].isna().all()
     assert [i.kind for i in log.issues] == ["time"]
+
+
+def test_message_without_fields_still_gets_a_frame():
+    data = (FMT_FMT + fmt_record(241, "TICK", "", "", length=3) + fmt_record(242, "T", "Q", "TimeUS")
+            + record(242, "Q", 2_000_000) + bytes((0xA3, 0x95, 241)) + record(242, "Q", 3_000_000))
+    log = parse_dataflash(data)
+    assert list(log.messages["TICK"].columns) == ["time_s"]
+    assert log.messages["TICK"]["time_s"].tolist() == [2.0]

@@ -8,7 +8,6 @@ parameter name and its file name; one has no position messages; one has no desir
 from __future__ import annotations
 
 import json
-import math
 import re
 from html.parser import HTMLParser
 from pathlib import Path
@@ -340,3 +339,18 @@ def test_replay_section_from_a_replay_document(logs_dir):
     assert replay.count("data:image/png;base64,") == 2
     want = flights[0]["phases"][1]["metrics"][0]
     assert f'data-value="{want["mean_abs_error"]!r}"' in replay
+
+
+def test_cli_replay_with_vehicle_file(logs_dir, tmp_path):
+    from importlib import resources
+
+    vehicle = resources.files("replay") / "presets" / "penstock_quad.toml"
+    out = tmp_path / "r.html"
+    assert cli_main(["report", str(logs_dir / "full.bin"), "-o", str(out), "--replay", "hybrid",
+                     "--vehicle", str(vehicle), "--no-figures", "--quiet"]) == 0
+    doc = json.loads(out.with_suffix(".json").read_text())
+    assert doc["schema"] == "flightlog.metrics/1"
+    assert doc["replay"]["schema"] == "flightlog.replay/1"
+    assert [r["name"] for r in doc["replay"]["runs"]] == ["recorded", "hybrid"]
+    html = out.read_text()
+    assert "Fidelity" in _section(html, "replay")

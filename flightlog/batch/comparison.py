@@ -12,7 +12,7 @@ from typing import Any, Sequence
 import pandas as pd
 
 from evaluation.compare import MIN_TEST_SIZE, Comparison, compare_groups
-from flightlog.batch.grouping import assign_groups, group_logs, group_params
+from flightlog.batch.grouping import assign_groups, group_logs, group_params, replay_gains
 from flightlog.batch.store import STATISTICS, ResultStore
 from flightlog.errors import UsageError
 
@@ -24,18 +24,18 @@ MAX_PARAM_ROWS = 40
 def compare_store(store: ResultStore, *, by: str = "firmware", statistic: str = "mean_abs_error",
                   baseline: str | None = None, seed: int = 0, n_resamples: int = 2000,
                   alpha: float = 0.05, axes: Sequence[str] | None = None,
-                  phases: Sequence[str] | None = None) -> dict[str, Any]:
+                  phases: Sequence[str] | None = None, runs: Sequence[str] | None = None) -> dict[str, Any]:
     """Group the stored flights ``by`` a key and compare them; returns the comparison document.
 
-    ``axes`` / ``phases`` restrict the comparison to those axes (``roll``, ``alt``, ...) and
-    phases (``takeoff``, ``flight``, ``land``); the multiple-test adjustment then covers only
-    the cells compared. Raises :class:`~flightlog.errors.UsageError` for an unknown statistic,
+    ``axes`` / ``phases`` / ``runs`` restrict the comparison to those axes (``roll``, ``alt``,
+    ...), phases (``takeoff``, ``flight``, ``land``) and runs (``recorded``, ``hybrid``,
+    ``cascade_pid``); the multiple-test adjustment then covers only the cells compared. Raises :class:`~flightlog.errors.UsageError` for an unknown statistic,
     baseline, axis or phase.
     """
     if statistic not in STATISTICS:
         raise UsageError(f"--metric must be one of {', '.join(STATISTICS)}, not {statistic!r}")
     rows = store.metric_rows()
-    for column, wanted, option in (("axis", axes, "--axes"), ("phase", phases, "--phases")):
+    for column, wanted, option in (("axis", axes, "--axes"), ("phase", phases, "--phases"), ("run", runs, "--runs")):
         if wanted:
             unknown = sorted(set(wanted) - set(rows[column]))
             if unknown and not rows.empty:
@@ -54,6 +54,7 @@ def compare_store(store: ResultStore, *, by: str = "firmware", statistic: str = 
                                 n_resamples=n_resamples, alpha=alpha, group_params=params)
     document = comparison_document(comparison, by=by, logs=group_logs(grouped), failures=failures,
                                    database=None if store.path == ":memory:" else store.path)
+    document["replay_gains"] = replay_gains(grouped)
     if unpaired:
         document["notes"].append(f"{unpaired} replay metric(s) without a recorded counterpart (same log, flight, "
                                  "phase and axis) were left out, so every run covers the same flights")
@@ -215,14 +216,19 @@ def render_text(document: dict) -> str:
         if not _n_tested(document):
             out.append(f"no test could be run: a test needs at least {MIN_TEST_SIZE} flights with values in both "
                        "the group and the baseline")
-        elif significant:
-            out.append(f"significant differences (adjusted p < {document['method']['alpha']}):")
-            for t in significant:
-                direction = "higher" if t["median_difference"] > 0 else "lower"
-                out.append(f"  {t['group']}: {t['phase']} {t['axis']} {t['quantity']} {direction} "
-                           f"({_f(t['median'])} vs {_f(t['median_baseline'])}, p adj {_p(t['p_adjusted'])})")
         else:
-            out.append("no significant differences against the baseline")
+            out.append(f"against the baseline {document['baseline']} (adjusted p < {document['method']['alpha']}):")
+            for g in document["groups"]:
+                if g["baseline"]:
+                    continue
+                mine = [t for t in significant if t["group"] == g["key"]]
+                tested = sum(1 for t in document["tests"] if t["group"] == g["key"] and _finite(t["p_value"]))
+                if not mine:
+                    out.append(f"  {g['key']}: no significant difference ({tested} cell(s) tested)")
+                for t in mine:
+                    direction = "higher" if t["median_difference"] > 0 else "lower"
+                    out.append(f"  {t['group']}: {t['phase']} {t['axis']} {t['quantity']} {direction} "
+                               f"({_f(t['median'])} vs {_f(t['median_baseline'])}, p adj {_p(t['p_adjusted'])})")
     diffs = document["param_differences"]
     if diffs:
         out.append("")
@@ -240,8 +246,12 @@ def render_text(document: dict) -> str:
     return "\n".join(out) + "\n"
 
 
+def _finite(value: Any) -> bool:
+    return isinstance(value, float) and math.isfinite(value)
+
+
 def _n_tested(document: dict) -> int:
-    return sum(1 for t in document["tests"] if isinstance(t["p_value"], float) and math.isfinite(t["p_value"]))
+    return sum(1 for t in document["tests"] if _finite(t["p_value"]))
 
 
 def _values(values: list | None) -> str:
@@ -270,8 +280,14 @@ WIDE_PARAM_GROUPS = 4
 def _param_lines(diffs: list[dict], keys: list[str]) -> list[str]:
     from flightlog.batch.params import VOLATILE_PATTERN
 
-    shown = [d for d in _gains_first(diffs) if not VOLATILE_PATTERN.search(d["name"])][:MAX_PARAM_ROWS]
-    lines = [f"parameter differences ({len(diffs)}; controller gains first):"]
+    def values_differ(d: dict) -> bool:
+        found = {v for values in d["values"].values() for v in values if v is not None}
+        return len(found) > 1
+
+    shown = [d for d in _gains_first(diffs) if not VOLATILE_PATTERN.search(d["name"]) and values_differ(d)]
+    shown = shown[:MAX_PARAM_ROWS]
+    lines = [f"parameter differences ({len(diffs)} parameters differ; shown: different values, controller gains "
+             "first; 'absent' = not in that group's logs):"]
     if len(keys) <= WIDE_PARAM_GROUPS:
         rows = [[d["name"], *(_values(d["values"].get(k)) for k in keys)] for d in shown]
         lines += ["  " + line for line in _table(["parameter", *keys], rows, [False] * (len(keys) + 1))]
@@ -283,5 +299,6 @@ def _param_lines(diffs: list[dict], keys: list[str]) -> list[str]:
             lines.append(f"  {d['name']}: " + "; ".join(present) + (f" (absent in {absent} groups)" if absent else ""))
     hidden = len(diffs) - len(shown)
     if hidden:
-        lines.append(f"  ... and {hidden} more, including statistics and calibration values (see --json)")
+        lines.append(f"  ... and {hidden} more: present in some groups only, statistics and calibration values, "
+                     f"or beyond the first {MAX_PARAM_ROWS} (see --json)")
     return lines

@@ -103,13 +103,22 @@ def find_report(path: str, known: object = None) -> str | None:
 
 
 def group_params(rows: pd.DataFrame, params_by_log: Mapping[int, Mapping[str, float]]) -> dict[str, list[dict]]:
-    """group key -> the parameter sets of its logs; a replay run's group also gets that run's
-    controller gains as ``<run>.<gain>`` entries."""
+    """Group key -> the parameter sets of its logs, for the groups of recorded flights (a replay
+    run's group flies the same logs; its controller gains are in :func:`replay_gains`)."""
     out: dict[str, list[dict]] = {}
-    for r in rows[["group", "log_id", "run", "gains_json"]].drop_duplicates(["group", "log_id"]).to_dict("records"):
-        params = dict(params_by_log.get(int(r["log_id"]), {}))
-        if r["run"] != RECORDED and isinstance(r["gains_json"], str):
-            for name, value in json.loads(r["gains_json"]).items():
-                params[f"{r['run']}.{name}"] = value
-        out.setdefault(r["group"], []).append(params)
+    recorded = rows[rows["run"] == RECORDED]
+    for r in recorded[["group", "log_id"]].drop_duplicates().to_dict("records"):
+        out.setdefault(r["group"], []).append(dict(params_by_log.get(int(r["log_id"]), {})))
     return out
+
+
+def replay_gains(rows: pd.DataFrame) -> dict[str, dict[str, list[float]]]:
+    """Replay group key -> {gain name: its distinct values over the group's logs}."""
+    out: dict[str, dict[str, set]] = {}
+    replays = rows[rows["run"] != RECORDED]
+    for r in replays[["group", "log_id", "gains_json"]].drop_duplicates(["group", "log_id"]).to_dict("records"):
+        gains = json.loads(r["gains_json"]) if isinstance(r["gains_json"], str) else {}
+        target = out.setdefault(r["group"], {})
+        for name, value in gains.items():
+            target.setdefault(name, set()).add(value)
+    return {group: {name: sorted(values) for name, values in sorted(gains.items())} for group, gains in out.items()}

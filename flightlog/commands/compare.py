@@ -29,6 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="per-flight statistic compared (default: mean_abs_error)")
     p.add_argument("--axes", metavar="LIST", help="compare only these axes (comma separated, e.g. roll,pitch,yaw,alt)")
     p.add_argument("--phases", metavar="LIST", help="compare only these phases (comma separated: takeoff,flight,land)")
+    p.add_argument("--runs", metavar="LIST", help="compare only these runs (recorded,hybrid,cascade_pid)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
     p.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples (default 2000)")
     p.add_argument("--alpha", type=float, default=0.05, help="significance level (default 0.05)")
@@ -71,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
             _evaluate_logs(args, store)
         document = compare_store(store, by=args.by, statistic=args.metric, baseline=args.baseline,
                                  seed=args.seed, n_resamples=args.resamples, alpha=args.alpha,
-                                 axes=_names(args.axes), phases=_names(args.phases))
+                                 axes=_names(args.axes), phases=_names(args.phases),
+                                 runs=[r.replace("-", "_") for r in _names(args.runs) or []] or None)
     if args.json:
         write_text(dumps(document), args.output)
     elif args.output:

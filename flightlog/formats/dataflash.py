@@ -277,7 +277,7 @@ def _decode(buf, rec_off, groups, wanted, n_records, issues):
         full = wanted is None or msg_name in wanted
         for d, idx in parts:
             layout = plan_layout(d, len(idx), base, None if full else _time_columns(d))
-            if not layout.pairs:
+            if not layout.pairs and not full:
                 continue
             base += layout.total
             plans.append((msg_name, d, idx, layout, full))

@@ -1,4 +1,4 @@
-"""Compiled byte walks over a DataFlash buffer (numba).
+"""Compiled kernels over a DataFlash buffer (numba, ``cache=True``).
 
 Two walks, both following pymavlink 2.4.50:
 
@@ -13,7 +13,9 @@ Two walks, both following pymavlink 2.4.50:
   false header inside garbage cannot swallow real records. On clean contiguous data nothing is
   skipped and the walk is exactly pymavlink's.
 
-Both work on a ``uint8`` array and never create a Python object per record.
+Then :func:`order_by_type` (counting sort), :func:`scatter_fields` (fields of every record into
+contiguous column runs) and :func:`fill_time` (inherited time stamps). All work on ``uint8``
+arrays and never create a Python object per record.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ FMT_LENGTH_AT = 4
 FMT_FORMAT_AT = 3 + 1 + 1 + 4
 FMT_FORMAT_SIZE = 16
 
-#: walk end states (``WalkResult.end_state``)
+#: walk end states (``walk_records(...)[4]``)
 END_CLEAN = 0  # every byte consumed by records (or by skipped spans reaching the end)
 END_TRUNCATED = 1  # a header with a known type whose record does not fit: stopped there
 

@@ -29,6 +29,8 @@ MODE_PALETTE = ("#4e79a7", "#f28e2b", "#e15759", "#76b7b2", "#59a14f", "#edc948"
 #: figure width in inches and raster resolution: 10 in x 100 dpi = 1000 px, the report's width
 WIDTH_IN = 10.0
 DPI = 100
+#: colours of the palette PNG (see :func:`_encode`)
+PALETTE_COLOURS = 128
 
 
 @dataclass(frozen=True)
@@ -69,10 +71,20 @@ def _new(height_in: float, nrows: int = 1, ncols: int = 1, sharex: bool = True, 
 
 
 def _encode(fig: Figure, alt: str) -> FigureImage:
+    """Draw ``fig`` with Agg and encode it as a palette PNG data URI.
+
+    A 128-colour palette (fast octree quantisation) keeps line plots visually identical while
+    the PNG is about a third of the RGBA one, and encodes faster.
+    """
+    from PIL import Image
+
     canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    w, h = canvas.get_width_height()
+    rgba = Image.frombuffer("RGBA", (w, h), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+    image = rgba.convert("RGB").quantize(colors=PALETTE_COLOURS, method=Image.Quantize.FASTOCTREE)
     buf = io.BytesIO()
-    canvas.print_png(buf)
-    w, h = (int(round(v)) for v in fig.get_size_inches() * fig.dpi)
+    image.save(buf, format="png", optimize=False, compress_level=6)
     uri = "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
     fig.clear()
     return FigureImage(uri=uri, alt=alt, width_px=w, height_px=h)
@@ -148,7 +160,8 @@ def tracking(panels: Sequence[dict], phases: Sequence[dict], title: str) -> Figu
     fig, axes = _new(1.7 * len(panels) + 0.6, len(panels), 1)
     for ax, p in zip(axes[:, 0], panels):
         _shade_phases(ax, phases)
-        ax.plot(p["t_desired"], p["desired"], color=DESIRED_COLOUR, linewidth=0.8, linestyle="--", label="desired")
+        ax.plot(p["t_desired"], p["desired"], color=DESIRED_COLOUR, linewidth=0.8, linestyle="--", label="desired",
+                zorder=4)  # on top: the dashed setpoint stays visible where the actual follows it
         ax.plot(p["t"], p["actual"], color=ACTUAL_COLOUR, linewidth=0.9, label=p.get("actual_label", "actual"))
         for k, sim in enumerate(p.get("simulated", ())):
             ax.plot(sim["t"], sim["y"], color=SIM_COLOURS[k % len(SIM_COLOURS)], linewidth=0.8, label=sim["name"])

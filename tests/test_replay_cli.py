@@ -1,0 +1,101 @@
+"""``flightlog simulate`` and ``flightlog replay`` from the command line."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import flightlog
+from flightlog.cli import main
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "short.bin"
+    code = main(["simulate", "--scenario", "penstock", "--duration", "240", "--seed", "3", "--controller",
+                 "cascade-pid", "--disturbance", "none", "-o", str(out)])
+    assert code == 0
+    return out
+
+
+def test_simulate_writes_the_log_and_its_truth(simulated):
+    truth = json.loads(simulated.with_name("short.truth.json").read_text())
+    assert set(truth) >= {"phases", "vehicle", "disturbances", "seed"}
+    assert truth["seed"] == 3 and truth["disturbances"] == {"members": []}
+    assert [p["name"] for p in truth["phases"]] == ["takeoff", "flight", "land"]
+    assert truth["vehicle"]["mass_kg"] == 5.5
+    log = flightlog.read(simulated)
+    # the log's own time base: truth phases lie inside the armed interval in seconds since boot
+    (arm, disarm), = log.armed_intervals()
+    assert arm <= truth["phases"][0]["start_s"] < truth["phases"][-1]["end_s"] <= disarm
+    assert "cascade_pid" in " ".join(t.text for t in log.texts)
+
+
+def test_replay_json_follows_the_schema_and_has_no_nan(simulated, capsys):
+    assert main(["replay", str(simulated), "--json", "--controller", "hybrid,cascade-pid"]) == 0
+    text = capsys.readouterr().out
+    assert "NaN" not in text and "Infinity" not in text
+    doc = json.loads(text)
+    assert doc["schema"] == "flightlog.replay/1" and doc["mode"] == "full"
+    runs = {r["name"]: r for r in doc["runs"]}
+    assert list(runs) == ["recorded", "hybrid", "cascade_pid"]
+    assert "fidelity" not in runs["recorded"]
+    # the log was flown by the cascade PID without disturbances: replaying it with its gains reproduces it
+    assert runs["cascade_pid"]["fidelity"]["x"]["rmse"] < 0.01
+    assert runs["cascade_pid"]["fidelity"]["z"] == {"rmse": pytest.approx(0.0, abs=0.01), "unit": "m",
+                                                    "n": runs["cascade_pid"]["fidelity"]["z"]["n"]}
+    metric = runs["hybrid"]["flights"][0]["phases"][1]["metrics"][0]
+    for key in ("axis", "quantity", "unit", "desired", "actual", "n", "coverage", "mean_abs_error", "std_error",
+                "percent_of_mean_actual", "bias", "rmse", "max_abs_error", "p95_abs_error"):
+        assert key in metric
+
+
+def test_replay_text_prints_a_table_per_run(simulated, tmp_path):
+    out = tmp_path / "replay.txt"
+    assert main(["replay", str(simulated), "--mode", "attitude", "--controller", "hybrid", "-o", str(out)]) == 0
+    text = out.read_text()
+    assert "=== run: recorded ===" in text and "=== run: hybrid ===" in text
+    assert "Table III. Attitude tracking" in text and "Fidelity (RMSE" in text
+    assert "replay in attitude mode" in text
+
+
+def test_replay_with_a_vehicle_file_and_disturbance(simulated, tmp_path, capsys):
+    vehicle = tmp_path / "v.toml"
+    vehicle.write_text('name = "heavier"\nmass_kg = 6.0\n')
+    assert main(["replay", str(simulated), "--json", "--controller", "hybrid", "--vehicle", str(vehicle),
+                 "--disturbance", "torque:0.05,chimney:3", "--seed", "4"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["vehicle"]["name"] == "heavier" and doc["vehicle"]["mass_kg"] == 6.0
+    assert doc["runs"][1]["fidelity"]["z"]["rmse"] > 0.0
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["simulate", "--scenario", "mars", "-o", "x.bin"], "unknown scenario"),
+    (["simulate", "--scenario", "penstock", "--controller", "lqr", "-o", "x.bin"], "unknown controller"),
+    (["simulate", "--scenario", "penstock", "--duration", "10", "-o", "x.bin"], "at least 180"),
+    (["simulate", "--scenario", "penstock", "--disturbance", "gale:3", "-o", "x.bin"], "unknown disturbance"),
+])
+def test_bad_arguments_are_one_line_usage_errors(argv, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # nothing may be written into the repository
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not (tmp_path / "x.bin").exists()
+
+
+def test_help_documents_the_disturbance_spec(capsys):
+    assert main(["replay", "--help"]) == 0
+    text = capsys.readouterr().out
+    assert "chimney:" in text and "dryden:" in text and "torque:" in text
+
+
+def test_replay_of_a_log_without_setpoints_is_one_line_exit_1(tmp_path, capsys):
+    from flightlog.formats.dataflash_writer import write_dataflash
+    import pandas as pd
+
+    path = tmp_path / "nothing.bin"
+    write_dataflash(path, {"MSG": pd.DataFrame({"TimeUS": [1000], "Message": ["hello"], "time_s": [0.001]})})
+    assert main(["replay", str(path)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "attitude setpoints" in err[0]
