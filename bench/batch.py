@@ -6,7 +6,8 @@ Each measurement evaluates every log of LOG_DIR (default ../shared/real_logs) ``
 (each pass under its own tool version, so nothing is skipped) into a fresh SQLite database in a
 temporary folder, through the code path of ``flightlog batch`` (hashing, process pool, one
 transaction per log written by this process). Failed logs count as evaluated (they were read and
-rejected); the pool's start-up (about 1 s of imports per worker) is included. Not a test.
+rejected); the pool's start-up (about 1-2 s of imports and cached-JIT loading per worker) is
+included, which is why a short batch shows little gain from a second worker. Not a test.
 """
 
 from __future__ import annotations
@@ -57,8 +58,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("log_dir", nargs="?", default=str(REPO.parent / "shared" / "real_logs"))
     parser.add_argument("--repeat", type=int, default=2, help="runs per worker count; the best is shown")
-    parser.add_argument("--passes", type=int, default=4,
-                        help="evaluations of every log per run (amortises worker start-up, default 4)")
+    parser.add_argument("--passes", type=int, default=10,
+                        help="evaluations of every log per run (amortises worker start-up, default 10)")
     parser.add_argument("--replay", default=None, help="replay runs to add (hybrid,cascade-pid)")
     args = parser.parse_args()
     log_dir = Path(args.log_dir)
@@ -68,7 +69,8 @@ def main() -> int:
     replay = parse_replay(args.replay)
     found = discover_logs([log_dir])
     size_mb = sum(os.path.getsize(f.path) for f in found.logs) / 1e6
-    print(f"{len(found.logs)} logs, {size_mb:.1f} MB in {log_dir}; {os.cpu_count()} cores; "
+    print(f"{len(found.logs)} logs, {size_mb:.1f} MB in {log_dir}; {os.cpu_count()} cores "
+          f"(load average {os.getloadavg()[0]:.1f} before the run); {args.passes} passes; "
           f"replay: {', '.join(replay) or 'none'}")
     rates = {}
     for jobs in (1, 2):

@@ -6,7 +6,9 @@ cut off first so the joins are clean) in a temporary directory, then in one run:
 * times ``flightlog.read`` (every message into DataFrames; ``read_dataflash`` when
   ``flightlog.assemble`` does not exist yet), best of N, after one warm-up read of a small real
   log (numba loads its cached machine code there; the cold first call is timed separately);
-* times pymavlink ``DFReader_binary`` + a ``recv_msg()`` loop over every message (once: slow);
+* times two pymavlink baselines over the whole file (once each: slow): (a) ``DFReader_binary`` +
+  a ``recv_msg()`` loop (messages unpacked, no value accessed) and (b) the same loop calling
+  ``m.to_dict()`` on every message (every field's value accessed: the same data as our frames);
 * measures our peak memory: tracemalloc peak, and the peak-RSS (VmHWM) growth of a fresh
   subprocess reading the file.
 
@@ -83,16 +85,26 @@ def time_ours(path: Path, repeat: int) -> tuple[str, float, float, float, int]:
     return label, cold, best, best_cpu, rows
 
 
-def time_pymavlink(path: Path) -> tuple[float, float, int]:
-    """(wall s, CPU s, messages) of DFReader_binary + a recv_msg loop."""
+def time_pymavlink(path: Path, access_values: bool) -> tuple[float, float, int]:
+    """(wall s, CPU s, messages) of DFReader_binary + a recv_msg loop over the whole file.
+
+    ``access_values``: also call ``m.to_dict()`` on every message, i.e. read every field's value
+    (what producing the data of our DataFrames costs in pymavlink); otherwise messages are
+    unpacked but no value is accessed.
+    """
     from pymavlink.DFReader import DFReader_binary
 
     t0, c0 = time.perf_counter(), time.process_time()
     count = 0
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         reader = DFReader_binary(str(path))
-        while reader.recv_msg() is not None:
-            count += 1
+        if access_values:
+            while (m := reader.recv_msg()) is not None:
+                m.to_dict()
+                count += 1
+        else:
+            while reader.recv_msg() is not None:
+                count += 1
     return time.perf_counter() - t0, time.process_time() - c0, count
 
 
@@ -170,11 +182,15 @@ def main(argv=None) -> int:
         print(f"  best of {args.repeat}: {best:.4f} s wall -> {mb / best:8.1f} MB/s; "
               f"{best_cpu:.4f} s CPU -> {mb / best_cpu:8.1f} MB/s  ({rows} rows)")
         if not args.skip_pymavlink:
-            pm_s, pm_cpu, pm_count = time_pymavlink(path)
-            print(f"pymavlink DFReader_binary + recv_msg loop: {pm_s:.2f} s wall -> {mb / pm_s:8.2f} MB/s; "
-                  f"{pm_cpu:.2f} s CPU ({pm_count} messages)")
-            print(f"ratio (our MB/s / pymavlink MB/s): {pm_s / best:.0f}x wall, {pm_cpu / best_cpu:.0f}x CPU time "
-                  f"(CPU time is the fairer figure on a shared machine)")
+            baselines = (("(a) pymavlink DFReader_binary + recv_msg loop (messages unpacked, values not accessed)", False),
+                         ("(b) pymavlink DFReader_binary + recv_msg + m.to_dict() (every field's value accessed)", True))
+            for title, access in baselines:
+                pm_s, pm_cpu, pm_count = time_pymavlink(path, access)
+                print(f"{title}, whole file once:")
+                print(f"  {pm_s:.2f} s wall -> {mb / pm_s:8.2f} MB/s; {pm_cpu:.2f} s CPU -> {mb / pm_cpu:8.2f} MB/s "
+                      f"({pm_count} messages)")
+                print(f"  ratio ours vs {title[:3]}: {pm_s / best:.0f}x wall, {pm_cpu / best_cpu:.0f}x CPU time "
+                      f"(CPU time is the fairer figure on a shared machine)")
         peak = tracemalloc_peak(path)
         print(f"memory: tracemalloc peak {peak / 1e6:.1f} MB = {peak / size:.2f} x file size")
         info = fresh_process(path)

@@ -31,8 +31,8 @@ import pandas as pd
 
 from flightlog.log import FlightLog, ParsedLog, SourceInfo
 from replay.controllers.base import (
-    O_AD_T, O_AE_T, O_AN_T, O_OUT_PITCH, O_OUT_ROLL, O_OUT_YAW, O_PITCH_D, O_RATE_P_D, O_RATE_Q_D,
-    O_RATE_R_D, O_ROLL_D, O_THROTTLE, O_VD_T, O_VE_T, O_VN_T, O_YAW_D, R_AN, R_PN, R_VN,
+    O_AD_T, O_AN_T, O_OUT_PITCH, O_OUT_ROLL, O_OUT_YAW, O_PITCH_D, O_RATE_P_D,
+    O_RATE_R_D, O_ROLL_D, O_THROTTLE, O_VD_T, O_VN_T, O_YAW_D, R_AN, R_PN, R_VN,
 )
 from replay.plant import S_PN, S_ROLL, S_ROLL_RATE, S_VN
 from replay.simulate import Reference, SimulationResult
@@ -272,10 +272,18 @@ def flight_log(frames: Mapping[str, pd.DataFrame], *, label: str) -> FlightLog:
     ordered = {name: frames[name] for name in MESSAGE_ORDER if name in frames}
     ordered.update({name: f for name, f in frames.items() if name not in ordered})
     parsed = ParsedLog(messages=ordered, formats=formats, issues=[], format="dataflash")
+    return assemble(parsed, virtual_source(label))
+
+
+def virtual_source(label: str) -> SourceInfo:
+    """A SourceInfo for frames that live in memory (``label`` shown as the path).
+
+    Its ``sha256`` is that of the label: there is no file to hash, and SourceInfo computes the
+    checksum lazily from its path, so the cached value is set here.
+    """
     source = SourceInfo(path=label, format="simulated", size_bytes=0)
-    # not a file: give the cached checksum a stable value instead of hashing a path that does not exist
     source.__dict__["sha256"] = hashlib.sha256(label.encode("utf-8")).hexdigest()
-    return assemble(parsed, source)
+    return source
 
 
 def finite_or_none(value: float) -> float | None:

@@ -30,12 +30,12 @@ from evaluation.metrics import window_metrics
 from evaluation.phases import Flight, Phase
 from evaluation.signals import SignalPair, discover, extract, signal_pairs, wrap_deg
 from flightlog.errors import MissingMessageError, UsageError
-from flightlog.log import FlightLog, SourceInfo
+from flightlog.log import FlightLog
 from replay.controllers.base import (
     MODE_ATTITUDE, MODE_POSITION, R_AN, R_MODE, R_PITCH, R_PN, R_ROLL, R_SIZE, R_THROTTLE, R_VN, R_YAW,
 )
 from replay.disturbances import DisturbanceSet
-from replay.frames import state_frames
+from replay.frames import state_frames, virtual_source
 from replay.mission import CONTROLLER_NAMES, make_controller
 from replay.plant import PlantOptions, initial_state
 from replay.simulate import DEFAULT_DT_S, Reference, SimulationResult, simulate
@@ -354,8 +354,7 @@ def _run_log(log: FlightLog, frames: dict, label: str) -> FlightLog:
     from flightlog.formats.standard_formats import STANDARD_FORMATS
 
     formats = {name: STANDARD_FORMATS[name] for name in frames if name in STANDARD_FORMATS}
-    source = SourceInfo(path=label, format="simulated", size_bytes=0)
-    return dataclasses.replace(log, messages=frames, formats=formats, source=source, issues=())
+    return dataclasses.replace(log, messages=frames, formats=formats, source=virtual_source(label), issues=())
 
 
 def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str] = ("hybrid", "cascade-pid"),

@@ -12,8 +12,8 @@ import pytest
 
 import replay.controllers as controllers_pkg
 from replay.controllers.base import (
-    MODE_ALTITUDE, MODE_ATTITUDE, MODE_IDLE, MODE_POSITION, O_DHAT, O_ROLL_D, O_SIZE, O_THRUST, R_PD, R_PITCH,
-    R_PN, R_ROLL, R_SIZE, R_THROTTLE, R_YAW, ControlOutput, Controller, blank_reference, measurement_from_state,
+    MODE_ALTITUDE, MODE_ATTITUDE, MODE_IDLE, MODE_POSITION, O_DHAT, O_ROLL_D, O_SIZE, R_PD, R_PITCH,
+    R_PN, R_ROLL, R_THROTTLE, R_YAW, ControlOutput, Controller, blank_reference, measurement_from_state,
 )
 from replay.controllers.cascade_pid import CascadeGains, CascadePID
 from replay.controllers.hybrid_abs import HybridABS, HybridGains

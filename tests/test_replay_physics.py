@@ -9,8 +9,8 @@ import pytest
 
 from replay.mixer import mix_py
 from replay.plant import (
-    E_TORQUE, E_WIND, S_PD, S_PE, S_PITCH, S_PITCH_RATE, S_PN, S_ROLL, S_ROLL_RATE, S_SIZE, S_VD, S_VE, S_VN,
-    S_W0, S_YAW, S_YAW_RATE, PlantOptions, derivative, initial_state, neutral_input, pack_plant, step,
+    E_TORQUE, E_WIND, S_PD, S_PITCH_RATE, S_ROLL_RATE, S_SIZE, S_VD, S_VE, S_VN,
+    S_W0, S_YAW_RATE, PlantOptions, derivative, initial_state, neutral_input, pack_plant, step,
 )
 from replay.vehicle import (
     FRAME_LAYOUTS, GRAVITY_MPS2, MAX_MOTORS, VehicleParams, available_presets, load_vehicle, preset,

@@ -354,3 +354,20 @@ def test_cli_replay_with_vehicle_file(logs_dir, tmp_path):
     assert [r["name"] for r in doc["replay"]["runs"]] == ["recorded", "hybrid"]
     html = out.read_text()
     assert "Fidelity" in _section(html, "replay")
+
+
+def test_build_context_is_pure(logs_dir, tmp_path):
+    """build_context + render read no file: they work on a log whose file is gone."""
+    import dataclasses
+
+    from flightlog.log import SourceInfo
+    from flightlog.report import analyse, build_context, render
+
+    copy = tmp_path / "gone.bin"
+    copy.write_bytes((logs_dir / "full.bin").read_bytes())
+    log = flightlog.read(copy)
+    inputs = analyse(log)
+    copy.unlink()
+    log = dataclasses.replace(log, source=SourceInfo(path=str(copy), format="dataflash", size_bytes=1))
+    html = render(build_context(log, inputs, figures=False))
+    assert inputs.metrics["log"]["sha256"] in html and "gone.bin" in html

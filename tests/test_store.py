@@ -165,3 +165,25 @@ def test_a_failed_replay_run_keeps_the_recorded_metrics(tmp_path):
         store.write_result(result("d" * 64, runs=("hybrid",)))  # the retry succeeds
         assert store.stored_runs("d" * 64, TOOL) == {"recorded", "hybrid"}
         assert store.failures().empty
+
+
+def test_older_databases_are_migrated_in_order(tmp_path, monkeypatch):
+    import flightlog.batch.store as store_module
+
+    db = tmp_path / "r.sqlite"
+    with ResultStore(db) as store:
+        store.write_result(result("e" * 64))
+    applied = []
+
+    def to_v2(con):
+        applied.append(2)
+        con.execute("ALTER TABLE logs ADD COLUMN reviewed INTEGER NOT NULL DEFAULT 0")
+
+    monkeypatch.setattr(store_module, "SCHEMA_VERSION", SCHEMA_VERSION + 1)
+    monkeypatch.setitem(store_module.MIGRATIONS, SCHEMA_VERSION + 1, to_v2)
+    with ResultStore(db) as store:
+        assert store.schema_version == SCHEMA_VERSION + 1
+        assert store.logs()["reviewed"].tolist() == [0]  # the data survived the migration
+    with ResultStore(db):
+        pass
+    assert applied == [2]  # applied once, not on every open

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from flightlog.batch.comparison import MAX_PARAM_ROWS, _gains_first, _p, cells_of
+from flightlog.batch.comparison import _p, cells_of, shown_param_differences
 
 PAGE = "compare.html"
 #: box-plot geometry in SVG user units
@@ -97,7 +97,8 @@ def build_context(document: dict, *, title: str = "Controller comparison") -> di
         cells.append({"id": f"cell-{len(cells)}", "phase": phase, "axis": axis, "quantity": quantity, "unit": unit,
                       "plot": box_plot(rows), "rows": table})
     keys = [g["key"] for g in document["groups"]]
-    diffs = _gains_first(document["param_differences"])
+    diffs = document["param_differences"]
+    shown = shown_param_differences(diffs)
     return {
         "generator": f"flightlog {__version__}",
         "title": title,
@@ -109,8 +110,9 @@ def build_context(document: dict, *, title: str = "Controller comparison") -> di
         "cells": cells,
         "significant": [dict(t, p_adj_text=_p(t["p_adjusted"])) for t in document.get("significant", [])],
         "param_keys": keys,
-        "param_rows": [{"name": d["name"], "per_group": [d["values"].get(k) for k in keys]} for d in diffs[:MAX_PARAM_ROWS]],
-        "param_more": max(len(diffs) - MAX_PARAM_ROWS, 0),
+        "param_rows": [{"name": d["name"], "per_group": [d["values"].get(k) for k in keys]} for d in shown],
+        "param_more": len(diffs) - len(shown),
+        "replay_gains": document.get("replay_gains", {}),
         "failures": document["failures"],
         "method": document.get("method", {}),
         "notes": document.get("notes", []),

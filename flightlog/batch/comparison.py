@@ -277,7 +277,10 @@ def _gains_first(diffs: list[dict]) -> list[dict]:
 WIDE_PARAM_GROUPS = 4
 
 
-def _param_lines(diffs: list[dict], keys: list[str]) -> list[str]:
+def shown_param_differences(diffs: list[dict]) -> list[dict]:
+    """The parameter differences worth showing to people: values that really differ between
+    groups (not only present in some), no statistics or calibration values, gains first,
+    at most MAX_PARAM_ROWS."""
     from flightlog.batch.params import VOLATILE_PATTERN
 
     def values_differ(d: dict) -> bool:
@@ -285,7 +288,11 @@ def _param_lines(diffs: list[dict], keys: list[str]) -> list[str]:
         return len(found) > 1
 
     shown = [d for d in _gains_first(diffs) if not VOLATILE_PATTERN.search(d["name"]) and values_differ(d)]
-    shown = shown[:MAX_PARAM_ROWS]
+    return shown[:MAX_PARAM_ROWS]
+
+
+def _param_lines(diffs: list[dict], keys: list[str]) -> list[str]:
+    shown = shown_param_differences(diffs)
     lines = [f"parameter differences ({len(diffs)} parameters differ; shown: different values, controller gains "
              "first; 'absent' = not in that group's logs):"]
     if len(keys) <= WIDE_PARAM_GROUPS:

@@ -19,7 +19,7 @@ from typing import Callable, Iterable, Sequence
 from flightlog.batch.discover import Discovery, report_beside
 from flightlog.batch.results import RECORDED, LogFailure, LogResult, LogTask
 from flightlog.batch.store import ResultStore
-from flightlog.batch.worker import evaluate_log
+from flightlog.batch.worker import evaluate_log, warm_up
 
 #: called after each log: (outcome, done so far, total to evaluate)
 ProgressCallback = Callable[[LogResult | LogFailure, int, int], None]
@@ -164,6 +164,8 @@ def evaluate_tasks(tasks: Sequence[LogTask], record: Callable[[LogResult | LogFa
             record(evaluate_log(task))
         return "in-process"
     n = jobs or os.cpu_count() or 1
+    if ordered:
+        warm_up(replay=any(name != RECORDED for task in ordered for name in task.runs))
     _run_pool(ordered, n, record)
     return f"{n} process{'es' if n != 1 else ''}"
 

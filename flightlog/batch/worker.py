@@ -6,12 +6,15 @@ becomes a :class:`LogFailure` carrying the error text, so the batch carries on.
 
 from __future__ import annotations
 
+import logging
 import time
 import traceback
 from typing import Any, Mapping
 
 from flightlog.batch.params import controller_gains, param_set_hash, tuning_params
 from flightlog.batch.results import RECORDED, LogFailure, LogResult, LogTask, RunResult
+
+logger = logging.getLogger(__name__)
 
 
 def evaluate_log(task: LogTask) -> LogResult | LogFailure:
@@ -32,6 +35,22 @@ def evaluate_log(task: LogTask) -> LogResult | LogFailure:
             detail="".join(traceback.format_exception(exc, limit=-4)),
             elapsed_s=time.perf_counter() - start,
         )
+
+
+def warm_up(replay: bool = False) -> None:
+    """Import the reading and evaluation code now (the readers import lazily), so that pool
+    workers forked from this process start with it loaded instead of each importing it."""
+    import importlib
+
+    modules = ["flightlog.assemble", "flightlog.formats.dataflash", "flightlog.formats.textlog",
+               "flightlog.formats.tlog", "evaluation.document"]
+    if replay:
+        modules += ["replay.log_replay", "replay.mission"]
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError as exc:  # each log then fails in its worker, recorded with this error
+            logger.warning("could not preload %s: %s", name, exc)
 
 
 def _evaluate(task: LogTask, start: float) -> LogResult:

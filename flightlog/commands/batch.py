@@ -23,7 +23,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--db", required=True, help="SQLite result database (created when missing)")
     p.add_argument("--jobs", "-j", type=int, default=None,
                    help="worker processes of the local pool (default: number of cores; 0 = in this process)")
-    p.add_argument("--label", default=None, help="a label stored with every log of this batch")
+    p.add_argument("--label", default=None,
+                   help="a label stored with every log this batch evaluates (a log keeps the label of its first "
+                        "evaluation; logs already stored are skipped)")
     p.add_argument("--replay", default=None, metavar="RUNS",
                    help="replay runs to add, comma separated: hybrid,cascade-pid")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",

@@ -25,16 +25,16 @@ import pandas as pd
 
 from flightlog.errors import UnreadableLogError
 from flightlog.formats import df_meta
-from flightlog.formats.df_decode import Layout, column_labels, columns_from_buffer, plan_layout
+from flightlog.formats.df_decode import RecordPlan, column_labels, columns_from_rows, plan_record
 from flightlog.formats.df_issues import span_issue, truncated_issue
 from flightlog.formats.df_meta import FMT_DEFINITION, Definition
 from flightlog.formats.df_walk import (
     CHAR_SIZES,
     END_TRUNCATED,
+    copy_records,
     fill_time,
     order_by_type,
     prescan_fmt_offsets,
-    scatter_fields,
     walk_records,
 )
 from flightlog.formats.dfformat import FMT_LENGTH, FMT_TYPE
@@ -270,22 +270,23 @@ def _time_columns(d: Definition) -> set[str]:
 
 
 def _decode(buf, rec_off, groups, wanted, n_records, issues):
-    # plan: every field of every (name, definition) group gets a run in one scatter buffer
-    plans: list[tuple[str, Definition, np.ndarray, Layout, bool]] = []
+    # plan: every (name, definition) group gets a row-major run of its records in one buffer
+    plans: list[tuple[str, Definition, np.ndarray, RecordPlan, bool, int]] = []
     base = 0
     for msg_name, parts in groups.items():
         full = wanted is None or msg_name in wanted
         for d, idx in parts:
-            layout = plan_layout(d, len(idx), base, None if full else _time_columns(d))
-            if not layout.pairs and not full:
+            plan = plan_record(d, None if full else _time_columns(d))
+            if not plan.pairs and not full:
                 continue
-            base += layout.total
-            plans.append((msg_name, d, idx, layout, full))
-    data = _scatter(buf, rec_off, plans, base)
+            plans.append((msg_name, d, idx, plan, full, base))
+            base += plan.size * len(idx)
+            base += -base % ALIGN
+    data = _copy_rows(buf, rec_off, plans, n_records, base)
     time_rec = np.full(n_records, np.nan)
     decoded: dict[str, list[tuple[Definition, np.ndarray, dict[str, np.ndarray]]]] = {}
-    for msg_name, d, idx, layout, full in plans:
-        cols = columns_from_buffer(data, layout)
+    for msg_name, d, idx, plan, full, start in plans:
+        cols = columns_from_rows(data, plan, start, len(idx))
         if full:
             decoded.setdefault(msg_name, []).append((d, idx, cols))
             _, notes = column_labels(d)
@@ -324,22 +325,19 @@ def _decode(buf, rec_off, groups, wanted, n_records, issues):
     return frames, formats
 
 
-#: bytes of file per scatter step (stays in L2 with room for the write streams; measured 2^16..2^20 alike)
-SCATTER_CHUNK = 1 << 18
+#: each group's run starts at a multiple of this many bytes
+ALIGN = 64
 
 
-def _scatter(buf, rec_off, plans, total) -> np.ndarray:
-    """One buffer holding every planned column run (see ``df_walk.scatter_fields``)."""
-    if not plans:
-        return np.empty(0, dtype=np.uint8)
-    offsets = np.concatenate([rec_off[p[2]] for p in plans])
-    counts = np.array([len(p[2]) for p in plans], dtype=np.int64)
-    group_start = np.concatenate(([0], np.cumsum(counts)))
-    field_count = np.array([len(p[3].pairs) for p in plans], dtype=np.int64)
-    field_first = np.concatenate(([0], np.cumsum(field_count)[:-1]))
-    cat = lambda name: np.concatenate([getattr(p[3], name) for p in plans]).astype(np.int64)  # noqa: E731
-    return scatter_fields(buf, offsets, group_start, field_first, field_count,
-                          cat("src"), cat("start"), cat("sizes"), total, SCATTER_CHUNK)
+def _copy_rows(buf, rec_off, plans, n_records, total) -> np.ndarray:
+    """One buffer holding every planned group's rows (see ``df_walk.copy_records``)."""
+    rec_group = np.full(n_records, -1, dtype=np.int32)
+    for g, p in enumerate(plans):
+        rec_group[p[2]] = g
+    src = np.array([p[3].src for p in plans], dtype=np.int64)
+    size = np.array([p[3].size for p in plans], dtype=np.int64)
+    start = np.array([p[5] for p in plans], dtype=np.int64)
+    return copy_records(buf, rec_off, rec_group, src, size, start, total)
 
 
 def _attach_units(frames, formats, groups) -> None:

@@ -20,6 +20,7 @@ except ImportError:  # pragma: no cover - pyarrow is installed with the test ext
     _pa = None
 
 from flightlog.formats.df_meta import Definition
+from flightlog.formats.df_walk import distinct_rows
 from flightlog.formats.dfformat import SCALE, STORAGE, STRING_CHARS
 
 _STR_DTYPE = pd.StringDtype("pyarrow", na_value=np.nan) if _pa is not None else None
@@ -71,32 +72,31 @@ def _decode_text(value: bytes) -> str:
     return text if cut < 0 else text[:cut]
 
 
-def _decode_strings(raw: np.ndarray):
+def _decode_strings(field: np.ndarray, raw: np.ndarray):
     """String column: each distinct byte string decoded once, then mapped back.
 
+    ``field`` is the (strided) ``S<w>`` column, ``raw`` the same bytes as a 2-D uint8 view.
     With pyarrow, a pandas ``str`` array made by one arrow ``take`` (pandas would otherwise
     re-infer every element of an object array); without it, an object array of str.
     """
-    uniq, inverse = np.unique(raw, return_inverse=True)
-    decoded = [_decode_text(v) for v in uniq.tolist()]
-    inverse = inverse.reshape(-1)
+    codes, firsts = distinct_rows(raw)
+    decoded = [_decode_text(v) for v in field[firsts].tolist()]
     if _pa is not None:
-        taken = _pa.array(decoded, type=_pa.string()).take(_pa.array(inverse))
+        taken = _pa.array(decoded, type=_pa.string()).take(_pa.array(codes))
         return pd.array(taken, dtype=_STR_DTYPE)
     table = np.empty(len(decoded), dtype=object)
     table[:] = decoded
-    return table[inverse]
+    return table[codes]
 
 
-def _raw_bytes(raw2d: np.ndarray) -> np.ndarray:
-    """Object array of the rows' raw bytes (``FILE`` data)."""
-    out = np.empty(raw2d.shape[0], dtype=object)
-    out[:] = np.ascontiguousarray(raw2d).view(f"V{raw2d.shape[1]}").ravel().tolist()
+def _raw_bytes(raw: np.ndarray) -> np.ndarray:
+    """Object array of the rows' raw bytes, NULs kept (``FILE`` data)."""
+    out = np.empty(raw.shape[0], dtype=object)
+    out[:] = np.ascontiguousarray(raw).view(f"V{raw.dtype.itemsize}").tolist()
     return out
 
 
-def _int16_arrays(raw2d: np.ndarray) -> np.ndarray:
-    values = raw2d.view("<i2")
+def _int16_arrays(values: np.ndarray) -> np.ndarray:
     out = np.empty(values.shape[0], dtype=object)
     for i in range(values.shape[0]):
         out[i] = values[i]
@@ -104,66 +104,68 @@ def _int16_arrays(raw2d: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Layout:
-    """Where the wanted fields of one definition go in the scatter buffer (see ``scatter_fields``).
+class RecordPlan:
+    """Which payload bytes of one definition's records are copied, and how they read as columns.
 
-    ``pairs`` are (label, field index); field ``j`` of the group's ``n`` records is the run
-    ``buffer[start[j] : start[j] + n * sizes[j]]``.
+    Every record contributes the ``size`` payload bytes from ``src`` as one row; ``row_dtype``
+    (itemsize ``size``, field ``f<k>`` for format field ``k``) views those rows, and ``pairs``
+    (label, field index) name the columns.
     """
 
     definition: Definition
-    n: int
     pairs: tuple[tuple[str, int], ...]
-    src: np.ndarray
-    sizes: np.ndarray
-    start: np.ndarray
-    total: int
+    src: int
+    size: int
+    row_dtype: np.dtype
 
 
-ALIGN = 64
-
-
-def plan_layout(definition: Definition, n: int, base: int, only: set[str] | None = None) -> Layout:
-    """Lay out the wanted fields of ``n`` records from byte ``base`` (a multiple of ``ALIGN``).
-
-    Largest items first, so every column starts aligned for its dtype.
-    """
+def plan_record(definition: Definition, only: set[str] | None = None) -> RecordPlan:
+    """All fields of ``definition`` (the whole payload), or just the labels in ``only``."""
     pairs, _ = column_labels(definition)
-    if only is not None:
+    fmt = definition.format
+    field_off, field_size = field_layout(fmt)
+    if only is None:
+        src, size = 0, int(field_size.sum())
+    else:
         pairs = [p for p in pairs if p[0] in only]
-    field_off, field_size = field_layout(definition.format)
-    ks = np.array([k for _, k in pairs], dtype=np.int64)
-    sizes = field_size[ks]
-    order = np.argsort(-sizes, kind="stable")
-    rel = np.zeros(len(ks), dtype=np.int64)
-    if len(ks):
-        rel[order] = np.concatenate(([0], np.cumsum(sizes[order])[:-1]))
-    total = int(sizes.sum()) * n
-    total += -total % ALIGN
-    return Layout(definition, n, tuple(pairs), field_off[ks], sizes, base + n * rel, total)
+        if not pairs:
+            return RecordPlan(definition, (), 0, 0, np.dtype([]))
+        src = int(min(field_off[k] for _, k in pairs))
+        size = int(max(field_off[k] + field_size[k] for _, k in pairs)) - src
+    row_dtype = np.dtype({"names": [f"f{k}" for _, k in pairs],
+                          "formats": [STORAGE[fmt[k]] for _, k in pairs],
+                          "offsets": [int(field_off[k]) - src for _, k in pairs],
+                          "itemsize": size})
+    return RecordPlan(definition, tuple(pairs), src, size, row_dtype)
 
 
-def columns_from_buffer(data: np.ndarray, layout: Layout) -> dict[str, np.ndarray]:
-    """Column arrays (label -> array) of one group out of the scatter buffer."""
-    definition, n = layout.definition, layout.n
+def columns_from_rows(data: np.ndarray, plan: RecordPlan, base: int, n: int) -> dict[str, np.ndarray]:
+    """Column arrays (label -> array) of ``n`` rows copied to ``data[base:]`` by ``plan``.
+
+    Unscaled numbers are strided views of the rows (no copy); scaled ones become float64,
+    strings are decoded.
+    """
+    definition = plan.definition
     fmt = definition.format
     columns: dict[str, np.ndarray] = {}
-    for j, (label, k) in enumerate(layout.pairs):
+    if not plan.pairs:
+        return columns
+    raw_rows = data[base:base + n * plan.size].reshape(n, plan.size)
+    rows = raw_rows.view(plan.row_dtype)[:, 0]
+    for label, k in plan.pairs:
         char = fmt[k]
-        size = int(layout.sizes[j])
-        start = int(layout.start[j])
-        raw = data[start:start + n * size]
+        field = rows[f"f{k}"]
         if char in STRING_CHARS:
             if char == "Z" and definition.name == "FILE":
-                columns[label] = _raw_bytes(raw.reshape(n, size))
+                columns[label] = _raw_bytes(field)
             else:
-                columns[label] = _decode_strings(raw.view(STORAGE[char]))
+                at = plan.row_dtype.fields[f"f{k}"][1]
+                columns[label] = _decode_strings(field, raw_rows[:, at:at + field.dtype.itemsize])
         elif char == "a":
-            columns[label] = _int16_arrays(raw.reshape(n, size))
+            columns[label] = _int16_arrays(field)
         elif char in SCALE:
             # one pass: cast to float64, then divide (exactly pymavlink's value / (1 / scale))
-            columns[label] = np.divide(raw.view(STORAGE[char]), 1 / SCALE[char], dtype=np.float64)
+            columns[label] = np.divide(field, 1 / SCALE[char], dtype=np.float64)
         else:
-            columns[label] = raw.view(STORAGE[char])
+            columns[label] = field
     return columns
-

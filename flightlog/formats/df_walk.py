@@ -13,8 +13,8 @@ Two walks, both following pymavlink 2.4.50:
   false header inside garbage cannot swallow real records. On clean contiguous data nothing is
   skipped and the walk is exactly pymavlink's.
 
-Then :func:`order_by_type` (counting sort), :func:`scatter_fields` (fields of every record into
-contiguous column runs) and :func:`fill_time` (inherited time stamps). All work on ``uint8``
+Then :func:`order_by_type` (counting sort), :func:`copy_records` (each record's bytes as a row of
+its group's row-major run), :func:`distinct_rows` (hash dedupe of fixed-width strings) and :func:`fill_time` (inherited time stamps). All work on ``uint8``
 arrays and never create a Python object per record.
 """
 
@@ -233,78 +233,73 @@ def fill_time(time_rec):
 
 
 @njit(cache=True)
-def _copy_field(buf, out, offsets, p0, p1, src_add, dst, fs):
-    """Copy one ``fs``-byte field of records ``offsets[p0:p1]`` to consecutive items at ``dst``."""
-    if fs == 4:
-        for p in range(p0, p1):
-            s = offsets[p] + src_add
-            out[dst] = buf[s]
-            out[dst + 1] = buf[s + 1]
-            out[dst + 2] = buf[s + 2]
-            out[dst + 3] = buf[s + 3]
-            dst += 4
-    elif fs == 2:
-        for p in range(p0, p1):
-            s = offsets[p] + src_add
-            out[dst] = buf[s]
-            out[dst + 1] = buf[s + 1]
-            dst += 2
-    elif fs == 1:
-        for p in range(p0, p1):
-            out[dst] = buf[offsets[p] + src_add]
-            dst += 1
-    elif fs == 8:
-        for p in range(p0, p1):
-            s = offsets[p] + src_add
-            for j in range(8):
-                out[dst + j] = buf[s + j]
-            dst += 8
-    else:
-        for p in range(p0, p1):
-            s = offsets[p] + src_add
-            for j in range(fs):
-                out[dst + j] = buf[s + j]
-            dst += fs
+def copy_records(buf, rec_off, rec_group, group_src, group_len, group_base, total):
+    """Copy every record's wanted bytes into its group's row-major run, in one pass in file order.
+
+    Record ``i`` belongs to group ``g = rec_group[i]`` (< 0: not wanted); its payload bytes
+    ``[group_src[g], group_src[g] + group_len[g])`` land as the next row of the run starting at
+    ``group_base[g]``, so a group's run is an ``(n, group_len[g])`` array of rows that a
+    structured dtype turns into (strided) columns. Writes are one sequential stream per group.
+    Unsigned indices let LLVM vectorise the byte loop (about 5x faster than signed ones).
+    """
+    out = np.empty(total, dtype=np.uint8)
+    pos = group_base.copy()
+    one = np.uintp(1)
+    for i in range(rec_off.shape[0]):
+        g = np.intp(rec_group[i])
+        if g < 0:
+            continue
+        size = np.uintp(group_len[g])
+        src = np.uintp(rec_off[i] + 3 + group_src[g])
+        dst = np.uintp(pos[g])
+        j = np.uintp(0)
+        while j < size:
+            out[dst + j] = buf[src + j]
+            j += one
+        pos[g] = dst + size
+    return out
 
 
 @njit(cache=True)
-def scatter_fields(buf, offsets, group_start, field_first, field_count, field_src, field_dst, field_size,
-                   total, chunk_bytes):
-    """Copy fields of every record into one buffer of contiguous column runs.
+def distinct_rows(rows):
+    """Dedupe the rows of a 2-D uint8 array (fixed-width byte strings) with a hash table.
 
-    ``offsets[group_start[g]:group_start[g + 1]]`` are the record offsets of group ``g`` in file
-    order; its fields are ``field_first[g] : field_first[g] + field_count[g]`` of the field
-    tables. Field ``k`` of the ``r``-th record of its group (``field_size[k]`` bytes at payload
-    offset ``field_src[k]``) lands at ``field_dst[k] + r * field_size[k]``, so each field of a
-    group is one contiguous run that ``.view(dtype)`` turns into its column.
-
-    The file is processed in ``chunk_bytes`` pieces: within a piece every group and field is
-    copied in turn, so reads hit the cache and each write stream is sequential (writing all
-    columns record by record would thrash the cache with hundreds of write streams).
+    Returns ``codes`` (int32, one per row: which distinct value) and ``firsts`` (int64: the row
+    where each distinct value first occurs, in order of first occurrence).
     """
-    out = np.empty(total, dtype=np.uint8)
-    n_groups = group_start.shape[0] - 1
-    ptr = group_start[:-1].copy()
-    rows = np.zeros(n_groups, dtype=np.int64)
-    limit = buf.shape[0] + chunk_bytes
-    chunk_end = chunk_bytes
-    while chunk_end < limit:
-        for g in range(n_groups):
-            p0 = ptr[g]
-            p1 = p0
-            end = group_start[g + 1]
-            while p1 < end and offsets[p1] < chunk_end:
-                p1 += 1
-            if p1 == p0:
-                continue
-            r0 = rows[g]
-            for k in range(field_first[g], field_first[g] + field_count[g]):
-                fs = field_size[k]
-                _copy_field(buf, out, offsets, p0, p1, 3 + field_src[k], field_dst[k] + r0 * fs, fs)
-            rows[g] = r0 + (p1 - p0)
-            ptr[g] = p1
-        chunk_end += chunk_bytes
-    return out
+    n, width = rows.shape
+    slots = 16
+    while slots < 2 * n:
+        slots *= 2
+    mask = slots - 1
+    table = np.full(slots, -1, dtype=np.int64)  # slot -> index into firsts
+    codes = np.empty(n, dtype=np.int32)
+    firsts = np.empty(n, dtype=np.int64)
+    count = 0
+    for i in range(n):
+        h = np.uint64(14695981039346656037)
+        for j in range(width):
+            h = (h ^ np.uint64(rows[i, j])) * np.uint64(1099511628211)
+        slot = np.intp(h & np.uint64(mask))
+        while True:
+            k = table[slot]
+            if k < 0:
+                table[slot] = count
+                firsts[count] = i
+                codes[i] = count
+                count += 1
+                break
+            r = firsts[k]
+            same = True
+            for j in range(width):
+                if rows[r, j] != rows[i, j]:
+                    same = False
+                    break
+            if same:
+                codes[i] = k
+                break
+            slot = (slot + 1) & mask
+    return codes, firsts[:count].copy()
 
 
 @njit(cache=True)

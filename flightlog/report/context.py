@@ -66,6 +66,18 @@ def _say(progress: Callable[[str], None] | None, stage: str) -> None:
 # --------------------------------------------------------------------------- sufficiency
 
 
+def needs_text(axis: str, log_format: str = "dataflash") -> str:
+    """``"PSCN.TPN vs PSCN.PN, or PSC.TPX vs PSC.PX, ..."``: the pairs that would give ``axis``."""
+    from evaluation.signals import CANDIDATES
+
+    def mavlink(name: str) -> bool:
+        return "_" in name or name in ("ATTITUDE",)
+
+    specs = [s for s in CANDIDATES.get(axis, ()) if mavlink(s.desired_message) == (log_format == "tlog")]
+    specs = specs or list(CANDIDATES.get(axis, ()))
+    return ", or ".join(dict.fromkeys(f"{s.desired} vs {s.actual}" for s in specs))
+
+
 def sufficiency_section(rows: list, flights: list, log: FlightLog | None = None) -> dict:
     """Rows per axis plus, per report section, what is missing."""
     table = [r.to_dict() if hasattr(r, "to_dict") else dict(r) for r in rows]
@@ -77,8 +89,8 @@ def sufficiency_section(rows: list, flights: list, log: FlightLog | None = None)
         ok = bool(have) if rule == "any" else not missing_axes
         text = None
         if not ok:
-            wants = "; ".join(f"{AXIS_LABELS.get(a, a)} needs {by_axis[a]['desired']} vs {by_axis[a]['actual']}"
-                              for a in missing_axes)
+            fmt = log.source.format if log is not None else "dataflash"
+            wants = "; ".join(f"{AXIS_LABELS.get(a, a)} needs {needs_text(a, fmt)}" for a in missing_axes)
             text = f"the log has no {', '.join(AXIS_LABELS.get(a, a) for a in missing_axes)} pair ({wants})."
         sections.append({"title": title, "missing": text})
     if log is not None:
@@ -112,11 +124,10 @@ NOT_APPLICABLE = {
 }
 
 
-def paper_tables(flight: dict, sufficiency_rows: list, vehicle: str = "copter") -> list[dict]:
+def paper_tables(flight: dict, vehicle: str = "copter", log_format: str = "dataflash") -> list[dict]:
     """Tables I-III for one flight of the metrics document: rows (phase, axis)."""
     index = _metric_index(flight)
     axes_in_doc = {axis for (_, axis) in index}
-    by_axis = {r["axis"]: r for r in sufficiency_rows}
     out = []
     skip = NOT_APPLICABLE.get(vehicle, {})
     for key, title, groups, unit in PAPER_TABLES:
@@ -139,7 +150,7 @@ def paper_tables(flight: dict, sufficiency_rows: list, vehicle: str = "copter") 
         note = None
         if not rows:
             wanted = [a for g in groups for a in g]
-            needs = "; ".join(f"{by_axis[a]['desired']} vs {by_axis[a]['actual']}" for a in wanted if a in by_axis)
+            needs = "; ".join(f"{AXIS_LABELS.get(a, a)}: {needs_text(a, log_format)}" for a in wanted)
             note = (f"this log has no {' / '.join(AXIS_LABELS.get(a, a) for a in groups[0])} "
                     f"desired/actual pair" + (f" (needs {needs})." if needs else "."))
         elif all(not r["n"] for r in rows):
@@ -422,7 +433,7 @@ def build_context(log: FlightLog, inputs: ReportInputs, *, figures: bool = True,
             "duration": logsections.format_duration(f["end_s"] - f["start_s"]),
             "phases": [{"name": p["name"], "start_s": p["start_s"], "end_s": p["end_s"],
                         "source": p.get("source", ""), "reason": p.get("reason", "")} for p in f["phases"]],
-            "paper_tables": paper_tables(f, suff["rows"], log.vehicle),
+            "paper_tables": paper_tables(f, log.vehicle, log.source.format),
             "extended": extended_rows(f),
             "figures": figs, "figure_notes": fig_notes,
             "response": response_section(f, inputs.pairs, f["index"] in with_figures),
@@ -440,7 +451,7 @@ def build_context(log: FlightLog, inputs: ReportInputs, *, figures: bool = True,
                       "phases": f["phases"]} for f in flights]
     return {
         "generator": f"flightlog {__version__}",
-        "summary": logsections.summary_section(log, doc_flights),
+        "summary": logsections.summary_section(log, doc_flights, (doc.get("log") or {}).get("sha256")),
         "flights_table": flights_table,
         "key_results": key_results(doc_flights),
         "flights_notes": [],

@@ -59,8 +59,11 @@ def format_bytes(size: int) -> str:
     return f"{value:.1f} GiB"  # pragma: no cover
 
 
-def summary_section(log: FlightLog, flights: list[dict]) -> dict:
-    """Key facts about the log: vehicle, firmware, file, hash, duration, flights."""
+def summary_section(log: FlightLog, flights: list[dict], sha256: str | None) -> dict:
+    """Key facts about the log: vehicle, firmware, file, hash, duration, flights.
+
+    ``sha256`` comes from the metrics document (reading the file for it here would be I/O).
+    """
     fw = log.firmware
     lo, hi = log.time_range_s
     rows = [
@@ -72,15 +75,15 @@ def summary_section(log: FlightLog, flights: list[dict]) -> dict:
         ("Time span", f"{lo:.1f} s to {hi:.1f} s since boot" if math.isfinite(lo) else "no timed records"),
         ("Duration", format_duration(log.duration_s)),
         ("Flights", str(len(flights))),
-        ("Armed time", format_duration(sum(f["end_s"] - f["start_s"] for f in flights)) if flights else "none"),
+        ("Time in flights", format_duration(sum(f["end_s"] - f["start_s"] for f in flights)) if flights else "none"),
         ("Message types", str(sum(1 for f in log.messages.values() if len(f)))),
         ("Records", f"{sum(len(f) for f in log.messages.values()):,}"),
         ("Parse issues", str(len(log.issues))),
-        ("SHA-256", log.source.sha256),
+        ("SHA-256", sha256 or "unknown"),
     ]
     return {"rows": [{"label": k, "value": v} for k, v in rows],
             "vehicle": log.vehicle, "firmware": fw.string if fw else None,
-            "file_name": Path(log.source.path).name, "sha256": log.source.sha256}
+            "file_name": Path(log.source.path).name, "sha256": sha256}
 
 
 def _group_of(name: str) -> str | None:

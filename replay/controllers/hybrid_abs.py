@@ -29,13 +29,13 @@ import numpy as np
 from numba import njit
 
 from replay.controllers.base import (
-    KERNEL_HYBRID_ABS, M_ACC, MEM_SIZE, MODE_ALTITUDE, MODE_ATTITUDE, MODE_IDLE, MODE_POSITION,
-    O_AD_T, O_AE_T, O_AN_T, O_DHAT, O_OUT_PITCH, O_OUT_ROLL, O_OUT_YAW, O_PITCH_D, O_RATE_P_D,
-    O_RATE_Q_D, O_RATE_R_D, O_ROLL_D, O_SIZE, O_TAU_X, O_TAU_Y, O_TAU_Z, O_THROTTLE, O_THRUST,
-    O_VD_T, O_VE_T, O_VN_T, O_YAW_D, R_AD, R_AE, R_AN, R_MODE, R_PD, R_PE, R_PITCH, R_PN, R_ROLL,
+    KERNEL_HYBRID_ABS, MEM_SIZE, MODE_ALTITUDE, MODE_IDLE, MODE_POSITION,
+    O_AD_T, O_AE_T, O_AN_T, O_DHAT, O_OUT_ROLL, O_PITCH_D, O_RATE_P_D,
+    O_RATE_Q_D, O_RATE_R_D, O_ROLL_D, O_SIZE, O_TAU_X, O_TAU_Z, O_THROTTLE, O_THRUST,
+    O_VD_T, O_VE_T, O_VN_T, O_YAW_D, R_AN, R_MODE, R_PITCH, R_PN, R_ROLL,
     R_THROTTLE, R_VD, R_VE, R_VN, R_YAW, ControlOutput, torque_per_unit_output,
 )
-from replay.plant import S_PD, S_PE, S_PN, S_ROLL, S_ROLL_RATE, S_VD, S_VE, S_VN, S_W0
+from replay.plant import S_PN, S_ROLL, S_ROLL_RATE, S_VD, S_VE, S_VN, S_W0
 from replay.vehicle import GRAVITY_MPS2, MAX_MOTORS, VehicleParams
 
 # gains layout

@@ -1,0 +1,105 @@
+"""Replay speed: simulated seconds per wall-clock second for the 1500 s penstock mission at 400 Hz.
+
+    cd /work/main && python bench/replay.py            # both controllers, 3 repeats
+
+Prints, per controller:
+
+* ``loop``: the compiled closed loop alone (reference and disturbances prepared beforehand,
+  kernels already compiled) -- goal >= 1000x real time;
+* ``fly``: scenario -> reference -> disturbances -> loop -> log frames, in-process;
+* ``simulate CLI``: ``python -m flightlog simulate --scenario penstock -o OUT.bin`` end to end in
+  a fresh process (imports, numba cache load, writing the .bin and the truth) -- goal >= 300x.
+
+The best of the repeats is reported (the machine is shared); CPU time is shown beside wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+import numpy as np  # noqa: E402
+
+from replay.controllers.base import MEM_SIZE  # noqa: E402
+from replay.mission import fly, make_controller  # noqa: E402
+from replay.plant import initial_state  # noqa: E402
+from replay.scenarios import penstock  # noqa: E402
+from replay.simulate import REC_SIZE, _ext_every, _prepare, DISTURBANCE_RATE_HZ, run_loop  # noqa: E402
+
+
+def time_loop(controller_name: str, repeats: int) -> tuple[float, float, float]:
+    scenario = penstock()
+    reference = scenario.reference()
+    vehicle = scenario.vehicle
+    ctrl = make_controller(controller_name, vehicle)
+    ext_every = _ext_every(reference, DISTURBANCE_RATE_HZ)
+    plant, ext, _ = _prepare(vehicle, reference, scenario.disturbances, np.random.default_rng(1), None, ext_every)
+    n = len(reference.time_s)
+    record_every = 40
+    best_wall, best_cpu = np.inf, np.inf
+    for _ in range(repeats + 1):  # the first call loads the compiled kernels
+        rec = np.zeros(((n + record_every - 1) // record_every, REC_SIZE))
+        events = np.zeros(2, dtype=np.int64)
+        wall0, cpu0 = time.perf_counter(), time.process_time()
+        run_loop(ctrl.kernel_id, ctrl.packed_gains(), np.zeros(MEM_SIZE), plant, initial_state(),
+                 reference.time_s, reference.values, ext, ext_every, reference.armed, reference.dt_s,
+                 record_every, rec, events)
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+        best_wall, best_cpu = min(best_wall, wall), min(best_cpu, cpu)
+    return float(reference.time_s[-1]), best_wall, best_cpu
+
+
+def time_fly(controller_name: str, repeats: int) -> tuple[float, float]:
+    best = np.inf
+    for _ in range(repeats):
+        wall0 = time.perf_counter()
+        mission = fly(penstock(), controller_name, seed=1)
+        best = min(best, time.perf_counter() - wall0)
+    return float(mission.reference.time_s[-1]), best
+
+
+def time_cli(controller_name: str, repeats: int) -> tuple[float, float]:
+    best = np.inf
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / "penstock.bin"
+        for _ in range(repeats):
+            wall0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "flightlog", "simulate", "--scenario", "penstock",
+                            "--controller", controller_name, "-o", str(out)], check=True, env=env, cwd=folder,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            best = min(best, time.perf_counter() - wall0)
+        size = out.stat().st_size
+    return best, size
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--controller", action="append", help="hybrid and/or cascade-pid (default both)")
+    args = parser.parse_args(argv)
+    names = args.controller or ["hybrid", "cascade-pid"]
+    print(f"penstock mission, 400 Hz RK4, {os.cpu_count()} CPUs, best of {args.repeats}")
+    for name in names:
+        sim_s, wall, cpu = time_loop(name, args.repeats)
+        print(f"{name:12s} loop          {sim_s:7.0f} s simulated in {wall:6.3f} s wall ({cpu:6.3f} s CPU): "
+              f"{sim_s / wall:7.0f}x real time (goal 1000x)")
+        sim_s, wall = time_fly(name, args.repeats)
+        print(f"{name:12s} fly           {sim_s:7.0f} s simulated in {wall:6.3f} s wall: {sim_s / wall:7.0f}x real time")
+        wall, size = time_cli(name, args.repeats)
+        print(f"{name:12s} simulate CLI  {sim_s:7.0f} s simulated in {wall:6.3f} s wall (.bin {size / 1e6:.1f} MB): "
+              f"{sim_s / wall:7.0f}x real time (goal 300x)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
