@@ -175,9 +175,82 @@ def _feedforward(log: FlightLog, t_grid: np.ndarray, pos: np.ndarray, axis_name:
     return vel, acc
 
 
+def _replay_window(log: FlightLog, pairs: dict, axes: Sequence[str]) -> tuple[float, float]:
+    """The time span where every needed setpoint has samples."""
+    windows = [w for w in (_finite(pairs[a])[0] for a in axes) if w.size]
+    if not windows:
+        raise MissingMessageError(["ATT"], log.messages.keys(), what=f"{log.source.path}: no attitude samples")
+    start = max(float(w[0]) for w in windows)
+    end = min(float(w[-1]) for w in windows)
+    if not end > start:
+        raise MissingMessageError(["ATT"], log.messages.keys(),
+                                  what=f"{log.source.path}: the setpoints span no time to replay")
+    return start, end
+
+
+def _attitude_channels(values: np.ndarray, pairs: dict, t_grid: np.ndarray, sources: dict,
+                       notes: list[str]) -> tuple[float, float, float]:
+    """Fill roll/pitch/yaw setpoints (rad); returns the logged attitude at the start (rad)."""
+    start = float(t_grid[0])
+    euler0 = []
+    for axis, col in (("roll", R_ROLL), ("pitch", R_PITCH)):
+        t, des, act = _finite(pairs[axis])
+        values[:, col] = np.radians(_interp(t_grid, t, des))
+        euler0.append(math.radians(_actual_at(start, t, act, des)))
+        sources[axis] = pairs[axis].spec.desired
+    if "yaw" in pairs and _finite(pairs["yaw"])[0].size:
+        t, des, act = _finite(pairs["yaw"])
+        values[:, R_YAW] = np.radians(wrap_deg(_interp(t_grid, t, des, angle=True)))
+        euler0.append(math.radians(float(wrap_deg(_actual_at(start, t, act, des, angle=True)))))
+        sources["yaw"] = pairs["yaw"].spec.desired
+    else:
+        euler0.append(0.0)
+        notes.append("no yaw setpoint: yaw held at 0")
+    return euler0[0], euler0[1], euler0[2]
+
+
+def _position_channels(log: FlightLog, values: np.ndarray, pairs: dict, vertical: str, t_grid: np.ndarray,
+                       dt_s: float, sources: dict) -> tuple[tuple[float, float, float], float]:
+    """Fill position targets and feed-forward (NED); returns (start position NED, ground level down)."""
+    start = float(t_grid[0])
+    pos0 = []
+    for axis, col, letter in (("x", 0, "N"), ("y", 1, "E"), (vertical, 2, "D")):
+        t, des, act = _finite(pairs[axis])
+        sign = -1.0 if col == 2 else 1.0  # heights are up-positive
+        values[:, R_PN + col] = sign * _interp(t_grid, t, des)
+        pos0.append(sign * _actual_at(start, t, act, des))
+        sources["z" if col == 2 else axis] = pairs[axis].spec.desired
+        vel, acc = _feedforward(log, t_grid, values[:, R_PN + col], letter, dt_s, sources)
+        values[:, R_VN + col] = vel
+        values[:, R_AN + col] = acc
+        if col == 2:
+            ok = np.isfinite(act)
+            ground = float(np.max(-act[ok])) if ok.any() else float(np.max(-des))
+    return (pos0[0], pos0[1], pos0[2]), ground
+
+
+def _armed_mask(log: FlightLog, t_grid: np.ndarray, notes: list[str]) -> np.ndarray:
+    intervals = log.armed_intervals()
+    if not intervals:
+        notes.append("no arming records: motors armed for the whole replay")
+        return np.ones(len(t_grid), dtype=bool)
+    armed = np.zeros(len(t_grid), dtype=bool)
+    for lo, hi in intervals:
+        armed |= (t_grid >= lo) & (t_grid < hi)
+    return armed
+
+
 def log_reference(log: FlightLog, mode: str = "full", *, vehicle: VehicleParams,
                   dt_s: float = DEFAULT_DT_S) -> LogReference:
-    """Build the replay reference of ``log`` (see the module docstring)."""
+    """Build the replay reference of ``log`` (see the module docstring).
+
+    Raises
+    ------
+    flightlog.errors.MissingMessageError
+        The log has no roll and pitch setpoints.
+    flightlog.errors.UsageError
+        ``mode`` is not ``attitude`` or ``full``.
+    """
     if mode not in ("attitude", "full"):
         raise UsageError(f"--mode must be attitude or full, got {mode!r}")
     notes: list[str] = []
@@ -194,73 +267,26 @@ def log_reference(log: FlightLog, mode: str = "full", *, vehicle: VehicleParams,
                      f"NTUN DPosX/DPosY, CTUN DAlt); this log has none for {', '.join(missing)}: "
                      "replayed in attitude mode")
         used_mode = "attitude"
-    windows = [_finite(pairs[a])[0] for a in ("roll", "pitch")]
-    if used_mode == "full":
-        windows += [_finite(pairs[a])[0] for a in ("x", "y", vertical)]
-    windows = [w for w in windows if w.size]
-    if not windows:
-        raise MissingMessageError(["ATT"], log.messages.keys(), what=f"{log.source.path}: no attitude samples")
-    start = max(float(w[0]) for w in windows)
-    end = min(float(w[-1]) for w in windows)
-    if not end > start:
-        raise MissingMessageError(["ATT"], log.messages.keys(),
-                                  what=f"{log.source.path}: the setpoints span no time to replay")
-    n = int(math.floor((end - start) / dt_s)) + 1
-    t_grid = start + np.arange(n) * dt_s
-    values = np.zeros((n, R_SIZE))
-    angles0 = []
-    for axis, col in (("roll", R_ROLL), ("pitch", R_PITCH)):
-        t, des, act = _finite(pairs[axis])
-        values[:, col] = np.radians(_interp(t_grid, t, des))
-        angles0.append(math.radians(_actual_at(start, t, act, des)))
-        sources[axis] = pairs[axis].spec.desired
-    if "yaw" in pairs and _finite(pairs["yaw"])[0].size:
-        t, des, act = _finite(pairs["yaw"])
-        values[:, R_YAW] = np.radians(wrap_deg(_interp(t_grid, t, des, angle=True)))
-        yaw0 = math.radians(float(wrap_deg(_actual_at(start, t, act, des, angle=True))))
-        sources["yaw"] = pairs["yaw"].spec.desired
-    else:
-        yaw0 = 0.0
-        notes.append("no yaw setpoint: yaw held at 0")
-    euler0 = (angles0[0], angles0[1], yaw0)
+    needed = ("roll", "pitch") + (("x", "y", vertical) if used_mode == "full" else ())
+    start, end = _replay_window(log, pairs, needed)
+    t_grid = start + np.arange(int(math.floor((end - start) / dt_s)) + 1) * dt_s
+    values = np.zeros((len(t_grid), R_SIZE))
+    euler0 = _attitude_channels(values, pairs, t_grid, sources, notes)
+    hover = vehicle.hover_rotor_speed_rad_s
     if used_mode == "full":
         values[:, R_MODE] = MODE_POSITION
-        pos0 = []
-        for axis, col, letter in (("x", 0, "N"), ("y", 1, "E")):
-            t, des, act = _finite(pairs[axis])
-            values[:, R_PN + col] = _interp(t_grid, t, des)
-            pos0.append(_actual_at(start, t, act, des))
-            sources[axis] = pairs[axis].spec.desired
-            vel, acc = _feedforward(log, t_grid, values[:, R_PN + col], letter, dt_s, sources)
-            values[:, R_VN + col] = vel
-            values[:, R_AN + col] = acc
-        t, des, act = _finite(pairs[vertical])
-        values[:, R_PN + 2] = -_interp(t_grid, t, des)
-        down_actual = -act[np.isfinite(act)] if np.isfinite(act).any() else -des
-        pos0.append(-_actual_at(start, t, act, des))
-        sources["z"] = pairs[vertical].spec.desired
-        vel, acc = _feedforward(log, t_grid, values[:, R_PN + 2], "D", dt_s, sources)
-        values[:, R_VN + 2] = vel
-        values[:, R_AN + 2] = acc
-        ground = float(np.nanmax(down_actual))
+        pos0, ground = _position_channels(log, values, pairs, vertical, t_grid, dt_s, sources)
         options = PlantOptions(ground=True, ground_down_m=ground)
-        intervals = log.armed_intervals()
-        if intervals:
-            armed = np.zeros(n, dtype=bool)
-            for lo, hi in intervals:
-                armed |= (t_grid >= lo) & (t_grid < hi)
-        else:
-            armed = np.ones(n, dtype=bool)
-            notes.append("no arming records: motors armed for the whole replay")
-        x0 = initial_state(tuple(pos0), euler0, rotor_speed_rad_s=vehicle.hover_rotor_speed_rad_s)
+        armed = _armed_mask(log, t_grid, notes)
+        x0 = initial_state(pos0, euler0, rotor_speed_rad_s=hover)
         if x0[2] >= ground - 0.05:
             x0[2] = ground
     else:
         values[:, R_MODE] = MODE_ATTITUDE
         values[:, R_THROTTLE] = _throttle(log, t_grid, vehicle, notes, sources)
         options = PlantOptions(ground=False)
-        armed = np.ones(n, dtype=bool)
-        x0 = initial_state((0.0, 0.0, -100.0), euler0, rotor_speed_rad_s=vehicle.hover_rotor_speed_rad_s)
+        armed = np.ones(len(t_grid), dtype=bool)
+        x0 = initial_state((0.0, 0.0, -100.0), euler0, rotor_speed_rad_s=hover)
     return LogReference(used_mode, Reference(t_grid, values, armed), x0, options, sources, notes)
 
 

@@ -17,7 +17,8 @@ PLOT_WIDTH = 720
 LABEL_WIDTH = 230
 ROW_HEIGHT = 22
 AXIS_HEIGHT = 28
-PALETTE = ("#1f6fb4", "#d9822b", "#2e7d32", "#8e44ad", "#b3261e", "#00838f", "#6d4c41", "#546e7a")
+PALETTE = ("#1f6fb4", "#d9822b", "#2e7d32", "#8e44ad", "#b3261e", "#00838f", "#6d4c41", "#546e7a",
+           "#c2185b", "#827717", "#283593", "#ef6c00")
 
 
 def _finite(v: Any) -> bool:
@@ -88,7 +89,7 @@ def build_context(document: dict, *, title: str = "Controller comparison") -> di
         for g in document["groups"]:
             m = next((m for m in g["metrics"] if (m["phase"], m["axis"], m["quantity"]) == (phase, axis, quantity)),
                      None)
-            if m is None:
+            if m is None or not m["n"]:
                 continue
             rows.append({"key": g["key"], "colour": colours[g["key"]], "metric": m})
             t = tests.get((g["key"], phase, axis, quantity))
@@ -109,6 +110,7 @@ def build_context(document: dict, *, title: str = "Controller comparison") -> di
         "groups": [dict(g, colour=colours[g["key"]]) for g in document["groups"]],
         "cells": cells,
         "significant": [dict(t, p_adj_text=_p(t["p_adjusted"])) for t in document.get("significant", [])],
+        "n_tested": sum(1 for t in document["tests"] if _finite(t["p_value"])),
         "param_keys": keys,
         "param_rows": [{"name": d["name"], "per_group": [d["values"].get(k) for k in keys]} for d in shown],
         "param_more": len(diffs) - len(shown),

@@ -17,7 +17,7 @@ from flightlog.jsonout import dumps
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("metrics", help="tracking metrics per flight, phase and axis (paper Tables I-III)",
                        description="Find flights and their takeoff / flight / land phases, pair every setpoint "
-                                   "with its actual value and report mean |error|, std and %% error per phase.")
+                                   "with its actual value and report mean |error|, std and % error per phase.")
     p.add_argument("log", help="a .bin, .log or .tlog file")
     p.add_argument("--phases", metavar="SPEC",
                    help="explicit phases in seconds since boot, e.g. takeoff=0:200,flight=200:1250,land=1250:1500 "
