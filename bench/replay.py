@@ -33,7 +33,7 @@ from replay.controllers.base import MEM_SIZE  # noqa: E402
 from replay.mission import fly, make_controller  # noqa: E402
 from replay.plant import initial_state  # noqa: E402
 from replay.scenarios import penstock  # noqa: E402
-from replay.simulate import REC_SIZE, _ext_every, _prepare, DISTURBANCE_RATE_HZ, run_loop  # noqa: E402
+from replay.simulate import REC_SIZE, disturbance_step, prepare_inputs, DISTURBANCE_RATE_HZ, run_loop  # noqa: E402
 
 
 def time_loop(controller_name: str, repeats: int) -> tuple[float, float, float]:
@@ -41,8 +41,8 @@ def time_loop(controller_name: str, repeats: int) -> tuple[float, float, float]:
     reference = scenario.reference()
     vehicle = scenario.vehicle
     ctrl = make_controller(controller_name, vehicle)
-    ext_every = _ext_every(reference, DISTURBANCE_RATE_HZ)
-    plant, ext, _ = _prepare(vehicle, reference, scenario.disturbances, np.random.default_rng(1), None, ext_every)
+    ext_every = disturbance_step(reference, DISTURBANCE_RATE_HZ)
+    plant, ext, _ = prepare_inputs(vehicle, reference, scenario.disturbances, np.random.default_rng(1), None, ext_every)
     n = len(reference.time_s)
     record_every = 40
     best_wall, best_cpu = np.inf, np.inf

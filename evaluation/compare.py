@@ -142,7 +142,7 @@ class Comparison:
     def cells(self) -> tuple[tuple[str, str, str], ...]:
         """Every (phase, axis, quantity) present in any group, in reading order."""
         seen = {c.cell for g in self.groups for c in g.cells}
-        return tuple(sorted(seen, key=_cell_order))
+        return tuple(sorted(seen, key=cell_order))
 
     def group(self, key: str) -> GroupSummary:
         for group in self.groups:
@@ -162,7 +162,7 @@ def _rank(value: str, order: Sequence[str]) -> tuple[int, str]:
     return (order.index(value), "") if value in order else (len(order), value)
 
 
-def _cell_order(cell: tuple[str, str, str]) -> tuple:
+def cell_order(cell: tuple[str, str, str]) -> tuple:
     phase, axis, quantity = cell
     return (_rank(phase, PHASE_ORDER), _rank(axis, AXIS_ORDER), quantity)
 
@@ -304,12 +304,12 @@ def compare_groups(
             values[(key, cell)] = v
             cells.append(summarize_cell(v, cell=cell, unit=unit, statistic=statistic, confidence=confidence,
                                         n_resamples=n_resamples, rng=_cell_rng(seed, key, *cell)))
-        cells.sort(key=lambda c: _cell_order(c.cell))
+        cells.sort(key=lambda c: cell_order(c.cell))
         n_flights = rows[["log", "flight"]].drop_duplicates().shape[0]
         groups.append(GroupSummary(key, int(rows["log"].nunique()), int(n_flights), tuple(cells)))
 
     raw: list[dict] = []
-    all_cells = sorted({cell for (_, cell) in values}, key=_cell_order)
+    all_cells = sorted({cell for (_, cell) in values}, key=cell_order)
     for key in keys:
         if key == base:
             continue

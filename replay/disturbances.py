@@ -359,7 +359,7 @@ def combine(series: list[DisturbanceSeries], n: int) -> DisturbanceSeries:
 
 SPEC_HELP = (
     "comma-separated NAME[:VALUE][@DIR]: chimney:M_S (updraft along the pipe, m/s, 15%% turbulence), "
-    "torque:NM (bounded random torque |d|<=NM per axis), dryden:M_S[@FROM_DEG] (outdoor mean wind with "
+    "torque:NM (bounded random torque, |d|<=NM on roll and pitch, 0.4 NM on yaw), dryden:M_S[@FROM_DEG] (outdoor mean wind with "
     "Dryden turbulence, blowing from FROM_DEG, default 270), ground (ground effect), recirc[:LOSS] "
     "(rotor-wash recirculation, thrust-loss fraction, default 0.03), none; "
     "e.g. chimney:6.5,torque:0.05,dryden:9"

@@ -147,6 +147,9 @@ class Scenario:
     modes : tuple of ModeSwitch
     stages : tuple of Stage
         The mission plan (documentation and truth file).
+    plan : tuple of (t0_s, t1_s, s0_m, s1_m, h0_m, h1_m)
+        Reference segments: from t0 to t1 the path length along the pipe goes s0 -> s1 and the
+        height above the invert h0 -> h1, both on a minimum-jerk (quintic) profile.
     pipe : PipeGeometry or None
     gps : bool
         Whether the vehicle has GPS (the penstock has none).

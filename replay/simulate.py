@@ -226,11 +226,18 @@ def run_loop(kind, gains, mem, plant, x0, time_s, refs, exts, ext_every, armed, 
     return x
 
 
-def _ext_every(reference: Reference, disturbance_rate_hz: float) -> int:
+def disturbance_step(reference: Reference, disturbance_rate_hz: float) -> int:
+    """Simulation steps per disturbance sample (disturbances are held between samples)."""
     return max(1, int(round(1.0 / (disturbance_rate_hz * reference.dt_s))))
 
 
-def _prepare(vehicle, reference, disturbances, rng, plant_options, ext_every=1):
+def prepare_inputs(vehicle: VehicleParams, reference: Reference, disturbances: DisturbanceSet | None,
+                   rng: np.random.Generator | None, plant_options: PlantOptions | None,
+                   ext_every: int = 1) -> tuple[np.ndarray, np.ndarray, PlantOptions]:
+    """(packed plant parameters, exogenous input rows every ``ext_every`` steps, plant options).
+
+    A GroundEffect disturbance switches the plant's ground-effect term on.
+    """
     disturbances = disturbances or DisturbanceSet(())
     flags = disturbances.plant_flags
     options = plant_options or PlantOptions()
@@ -277,8 +284,8 @@ def simulate(controller: Controller, vehicle: VehicleParams, reference: Referenc
     disturbance_rate_hz : float
         Disturbances are sampled at this rate and held between samples (Hz).
     """
-    ext_every = _ext_every(reference, disturbance_rate_hz)
-    plant, ext, options = _prepare(vehicle, reference, disturbances, rng, plant_options, ext_every)
+    ext_every = disturbance_step(reference, disturbance_rate_hz)
+    plant, ext, options = prepare_inputs(vehicle, reference, disturbances, rng, plant_options, ext_every)
     n = len(reference.time_s)
     m = (n + record_every - 1) // record_every
     rec = np.zeros((m, REC_SIZE))
@@ -308,8 +315,8 @@ def simulate_python(controller: Controller, vehicle: VehicleParams, reference: R
                     rng: np.random.Generator | None = None, plant_options: PlantOptions | None = None,
                     record_every: int = 1, disturbance_rate_hz: float = DISTURBANCE_RATE_HZ) -> SimulationResult:
     """The same loop as :func:`simulate`, stepped from Python through ``controller.step``."""
-    ext_every = _ext_every(reference, disturbance_rate_hz)
-    plant, ext, options = _prepare(vehicle, reference, disturbances, rng, plant_options, ext_every)
+    ext_every = disturbance_step(reference, disturbance_rate_hz)
+    plant, ext, options = prepare_inputs(vehicle, reference, disturbances, rng, plant_options, ext_every)
     n = len(reference.time_s)
     dt = reference.dt_s
     m = (n + record_every - 1) // record_every

@@ -236,3 +236,5 @@ def test_cascade_gains_from_params_use_log_values_legacy_names_and_defaults():
     assert set(used) == {"ATC_RAT_RLL_P", "PSC_ACCZ_IMAX", "ANGLE_MAX", "RATE_PIT_P"}
     again, _ = CascadeGains.from_params(gains.to_params())
     assert again == gains
+    old, _ = CascadeGains.from_params({"THR_ACCEL_P": 0.75, "LOITER_LAT_I": 0.4, "HLD_LAT_P": 1.5})  # Copter 3.2
+    assert (old.accz_p, old.velxy_i, old.posxy_p) == (0.75, 0.4, 1.5)

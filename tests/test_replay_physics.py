@@ -228,3 +228,18 @@ def test_ground_holds_a_vehicle_whose_thrust_is_below_weight(quad):
     x[S_W0:S_W0 + 4] = wcmd
     new, contact = step(x, wcmd, neutral_input(), packed, 1.0 / 400)
     assert not contact and new[S_PD] < 0.0
+
+
+def test_ground_effect_and_thrust_scale_change_the_lift(quad):
+    from replay.plant import E_THRUST_SCALE, ROTOR_HEIGHT_ON_GROUND_M
+
+    near = PlantOptions(ground=False, ground_effect=True)
+    x = hover_state(quad)  # on the ground level: rotors ROTOR_HEIGHT_ON_GROUND_M up
+    ratio = quad.rotor_radius_m / (4 * ROTOR_HEIGHT_ON_GROUND_M)
+    gain = 1.0 / (1.0 - ratio * ratio)
+    assert deriv(quad, x, options=near)[S_VD] == pytest.approx(GRAVITY_MPS2 * (1 - gain), rel=1e-9)
+    x_high = hover_state(quad, position_ned_m=(0.0, 0.0, -50.0))
+    assert abs(deriv(quad, x_high, options=near)[S_VD]) < 1e-4  # no effect 50 m up
+    ext = neutral_input()
+    ext[E_THRUST_SCALE] = 0.97  # 3 % recirculation loss
+    assert deriv(quad, x_high, ext)[S_VD] == pytest.approx(0.03 * GRAVITY_MPS2, rel=1e-9)

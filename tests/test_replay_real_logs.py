@@ -10,7 +10,7 @@ import pytest
 import flightlog
 from evaluation.signals import discover
 from replay.log_replay import replay_log
-from tests.conftest import real_log_params
+from conftest import real_log_params
 
 pytestmark = pytest.mark.real_logs
 

@@ -196,3 +196,43 @@ def test_replay_swaps_controllers_and_documents_the_runs(clean_flight):
         assert run["fidelity"]["pitch"]["rmse"] < 1.0
         assert run["flights"][0]["phases"][1]["name"] == "flight"
     assert "x" not in doc["runs"][1]["fidelity"]  # attitude mode: no position
+
+
+def test_simulated_log_records_its_vehicle_so_replays_rebuild_it(penstock_bin):
+    from replay.vehicle import preset, vehicle_from_params
+
+    vehicle, notes = vehicle_from_params(flightlog.read(penstock_bin).params)
+    original = preset("penstock-quad")
+    assert notes == [] and vehicle.frame == original.frame
+    for key in ("mass_kg", "arm_length_m", "thrust_coeff_n_s2", "torque_coeff_nm_s2", "rotor_speed_max_rad_s",
+                "rotor_inertia_kg_m2", "drag_coeff_n_s_m"):
+        assert getattr(vehicle, key) == pytest.approx(getattr(original, key), rel=1e-6), key
+    np.testing.assert_allclose(vehicle.inertia_kg_m2, original.inertia_kg_m2, rtol=1e-6)
+
+
+def test_every_disturbance_model_honours_the_interface():
+    import inspect
+
+    import replay.disturbances as module
+    from replay.disturbances import Disturbance, DisturbanceSeries
+
+    models = [cls for _, cls in inspect.getmembers(module, inspect.isclass)
+              if cls.__module__ == module.__name__ and hasattr(cls, "kind") and hasattr(cls, "sample")]
+    assert len(models) >= 6
+    t = np.arange(0.0, 5.0, 0.01)
+    for cls in models:
+        model = cls()
+        assert isinstance(model, Disturbance), cls
+        out = model.sample(t, np.random.default_rng(0), DisturbanceContext())
+        assert isinstance(out, DisturbanceSeries)
+        assert out.wind_ned_mps.shape == (len(t), 3) and out.thrust_scale.shape == (len(t),)
+        assert np.all(np.isfinite(out.packed()))
+        assert model.describe()["kind"] == cls.kind
+
+
+def test_missions_are_deterministic_per_seed():
+    a = fly(penstock(200.0), "hybrid", seed=11).result.records
+    b = fly(penstock(200.0), "hybrid", seed=11).result.records
+    c = fly(penstock(200.0), "hybrid", seed=12).result.records
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)

@@ -168,7 +168,7 @@ def test_a_failed_replay_run_keeps_the_recorded_metrics(tmp_path):
 
 
 def test_older_databases_are_migrated_in_order(tmp_path, monkeypatch):
-    import flightlog.batch.store as store_module
+    import flightlog.batch.schema as schema
 
     db = tmp_path / "r.sqlite"
     with ResultStore(db) as store:
@@ -179,8 +179,8 @@ def test_older_databases_are_migrated_in_order(tmp_path, monkeypatch):
         applied.append(2)
         con.execute("ALTER TABLE logs ADD COLUMN reviewed INTEGER NOT NULL DEFAULT 0")
 
-    monkeypatch.setattr(store_module, "SCHEMA_VERSION", SCHEMA_VERSION + 1)
-    monkeypatch.setitem(store_module.MIGRATIONS, SCHEMA_VERSION + 1, to_v2)
+    monkeypatch.setattr(schema, "SCHEMA_VERSION", SCHEMA_VERSION + 1)
+    monkeypatch.setitem(schema.MIGRATIONS, SCHEMA_VERSION + 1, to_v2)
     with ResultStore(db) as store:
         assert store.schema_version == SCHEMA_VERSION + 1
         assert store.logs()["reviewed"].tolist() == [0]  # the data survived the migration

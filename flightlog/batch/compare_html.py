@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from flightlog.batch.comparison import _p, cells_of, shown_param_differences
+from flightlog.batch.comparison import cells_of, format_p, shown_param_differences
 
 PAGE = "compare.html"
 #: box-plot geometry in SVG user units
@@ -94,7 +94,7 @@ def build_context(document: dict, *, title: str = "Controller comparison") -> di
             rows.append({"key": g["key"], "colour": colours[g["key"]], "metric": m})
             t = tests.get((g["key"], phase, axis, quantity))
             table.append({"key": g["key"], "baseline": g["baseline"], "metric": m, "test": t,
-                          "p_text": _p(t["p_value"]) if t else "\u2014", "p_adj_text": _p(t["p_adjusted"]) if t else "\u2014"})
+                          "p_text": format_p(t["p_value"]) if t else "\u2014", "p_adj_text": format_p(t["p_adjusted"]) if t else "\u2014"})
         cells.append({"id": f"cell-{len(cells)}", "phase": phase, "axis": axis, "quantity": quantity, "unit": unit,
                       "plot": box_plot(rows), "rows": table})
     keys = [g["key"] for g in document["groups"]]
@@ -109,7 +109,7 @@ def build_context(document: dict, *, title: str = "Controller comparison") -> di
         "baseline": document["baseline"],
         "groups": [dict(g, colour=colours[g["key"]]) for g in document["groups"]],
         "cells": cells,
-        "significant": [dict(t, p_adj_text=_p(t["p_adjusted"])) for t in document.get("significant", [])],
+        "significant": [dict(t, p_adj_text=format_p(t["p_adjusted"])) for t in document.get("significant", [])],
         "n_tested": sum(1 for t in document["tests"] if _finite(t["p_value"])),
         "param_keys": keys,
         "param_rows": [{"name": d["name"], "per_group": [d["values"].get(k) for k in keys]} for d in shown],

@@ -1,6 +1,6 @@
-"""The SQLite result store: versioned schema, migrations, one transaction per log.
+"""The SQLite result store: every read and write, one transaction per log.
 
-Tables (schema version 1)::
+Tables (schema version 1; DDL and migrations in :mod:`flightlog.batch.schema`)::
 
     schema_version(version)                       one row
     logs(id, sha256, tool_version, path, name, directory, format, size_bytes, vehicle,
@@ -29,137 +29,21 @@ import math
 import sqlite3
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any, Iterable, Mapping
 
 import pandas as pd
 
 from flightlog.batch.results import LogFailure, LogResult, RunResult
-from flightlog.errors import FlightLogError
+from flightlog.batch.schema import SCHEMA_VERSION, StoreError, StoreVersionError, migrate, read_version
 
-SCHEMA_VERSION = 1
+__all__ = ["ResultStore", "StoreError", "StoreVersionError", "SCHEMA_VERSION", "STATISTICS", "DEFAULT_TIMEOUT_S"]
+
 #: seconds a writer waits for another writer's lock before giving up
 DEFAULT_TIMEOUT_S = 60.0
 
-METRIC_FIELDS = (
-    "axis", "quantity", "unit", "desired", "actual", "scale", "n", "coverage", "excluded",
-    "mean_abs_error", "std_error", "percent_of_mean_actual", "bias", "rmse", "max_abs_error",
-    "p95_abs_error",
-)
 #: the statistics a comparison can be made on
 STATISTICS = ("mean_abs_error", "std_error", "percent_of_mean_actual", "bias", "rmse",
               "max_abs_error", "p95_abs_error")
-
-
-class StoreError(FlightLogError, RuntimeError):
-    """The result database cannot be used (locked beyond the timeout, not a database)."""
-
-
-class StoreVersionError(StoreError):
-    """The database was written by a newer flightlog whose schema this version does not know."""
-
-
-_SCHEMA_V1 = """
-CREATE TABLE logs (
-    id INTEGER PRIMARY KEY,
-    sha256 TEXT NOT NULL,
-    tool_version TEXT NOT NULL,
-    path TEXT NOT NULL,
-    name TEXT NOT NULL,
-    directory TEXT NOT NULL,
-    format TEXT,
-    size_bytes INTEGER,
-    vehicle TEXT,
-    firmware TEXT,
-    firmware_version TEXT,
-    param_hash TEXT,
-    gains_hash TEXT,
-    gains_json TEXT,
-    label TEXT,
-    n_flights INTEGER NOT NULL DEFAULT 0,
-    issues_json TEXT,
-    report_path TEXT,
-    evaluated_at TEXT NOT NULL,
-    elapsed_s REAL,
-    UNIQUE (sha256, tool_version)
-);
-CREATE TABLE params (
-    log_id INTEGER NOT NULL REFERENCES logs(id) ON DELETE CASCADE,
-    name TEXT NOT NULL,
-    value REAL,
-    PRIMARY KEY (log_id, name)
-) WITHOUT ROWID;
-CREATE TABLE runs (
-    id INTEGER PRIMARY KEY,
-    log_id INTEGER NOT NULL REFERENCES logs(id) ON DELETE CASCADE,
-    name TEXT NOT NULL,
-    gains_json TEXT,
-    fidelity_json TEXT,
-    document_json TEXT NOT NULL,
-    UNIQUE (log_id, name)
-);
-CREATE TABLE metrics (
-    id INTEGER PRIMARY KEY,
-    run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
-    flight_index INTEGER NOT NULL,
-    flight_start_s REAL,
-    flight_end_s REAL,
-    phase TEXT NOT NULL,
-    phase_start_s REAL,
-    phase_end_s REAL,
-    phase_source TEXT,
-    axis TEXT NOT NULL,
-    quantity TEXT NOT NULL,
-    unit TEXT,
-    desired TEXT,
-    actual TEXT,
-    scale REAL,
-    n INTEGER,
-    coverage REAL,
-    excluded TEXT,
-    mean_abs_error REAL,
-    std_error REAL,
-    percent_of_mean_actual REAL,
-    bias REAL,
-    rmse REAL,
-    max_abs_error REAL,
-    p95_abs_error REAL
-);
-CREATE INDEX metrics_run ON metrics(run_id);
-CREATE TABLE failures (
-    id INTEGER PRIMARY KEY,
-    path TEXT NOT NULL,
-    run TEXT NOT NULL DEFAULT '',
-    sha256 TEXT,
-    tool_version TEXT NOT NULL,
-    label TEXT,
-    error_type TEXT NOT NULL,
-    error TEXT NOT NULL,
-    detail TEXT,
-    failed_at TEXT NOT NULL,
-    UNIQUE (path, tool_version, run)
-);
-CREATE VIEW metric_rows AS
-    SELECT l.id AS log_id, l.sha256, l.path, l.name AS log_name, l.directory, l.format,
-           l.vehicle, l.firmware, l.firmware_version, l.param_hash, l.gains_hash, l.label,
-           l.tool_version, l.report_path, r.id AS run_id, r.name AS run, r.gains_json,
-           m.flight_index, m.flight_start_s, m.flight_end_s, m.phase, m.phase_start_s,
-           m.phase_end_s, m.phase_source, m.axis, m.quantity, m.unit, m.desired, m.actual,
-           m.scale, m.n, m.coverage, m.excluded, m.mean_abs_error, m.std_error,
-           m.percent_of_mean_actual, m.bias, m.rmse, m.max_abs_error, m.p95_abs_error
-    FROM metrics m JOIN runs r ON r.id = m.run_id JOIN logs l ON l.id = r.log_id;
-"""
-
-#: version -> function(connection) bringing the schema from version-1 to version
-MIGRATIONS: dict[int, Callable[[sqlite3.Connection], None]] = {
-    1: lambda con: _executescript_in_transaction(con, _SCHEMA_V1),
-}
-
-
-def _executescript_in_transaction(con: sqlite3.Connection, script: str) -> None:
-    # executescript() would COMMIT first; run statement by statement inside our transaction
-    for statement in script.split(";"):
-        if statement.strip():
-            con.execute(statement)
 
 
 def _now() -> str:
@@ -233,25 +117,11 @@ class ResultStore:
     # ------------------------------------------------------------------ schema
     @property
     def schema_version(self) -> int:
-        return _read_version(self._con)
+        return read_version(self._con)
 
     def _migrate(self) -> None:
         with self._transaction() as con:
-            version = _read_version(con)
-            if version > SCHEMA_VERSION:
-                raise StoreVersionError(
-                    f"{self.path}: result database has schema version {version}, written by a newer "
-                    f"flightlog; this flightlog knows versions up to {SCHEMA_VERSION} (upgrade flightlog "
-                    "or use another --db)"
-                )
-            if version == SCHEMA_VERSION:
-                return
-            if version == 0:
-                con.execute("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)")
-            for target in range(version + 1, SCHEMA_VERSION + 1):
-                MIGRATIONS[target](con)
-            con.execute("DELETE FROM schema_version")
-            con.execute("INSERT INTO schema_version (version) VALUES (?)", (SCHEMA_VERSION,))
+            migrate(con, self.path)
 
     # ------------------------------------------------------------------ writes
     def stored_runs(self, sha256: str, tool_version: str) -> set[str]:
@@ -417,18 +287,6 @@ def _metric_tuples(run_id: int, document: Mapping[str, Any]) -> Iterable[tuple]:
                     _text(metric.get("excluded")),
                     *(_num(metric.get(name)) for name in STATISTICS),
                 )
-
-
-def _read_version(con: sqlite3.Connection) -> int:
-    has_table = con.execute(
-        "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'schema_version'"
-    ).fetchone()
-    if not has_table:
-        if con.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()[0]:
-            raise StoreError("database has tables but no schema_version table: not a flightlog result database")
-        return 0
-    row = con.execute("SELECT MAX(version) FROM schema_version").fetchone()
-    return int(row[0] or 0)
 
 
 class _Transaction:

@@ -58,7 +58,8 @@ def _names(text: str | None) -> list[str] | None:
 
 def run(args: argparse.Namespace) -> int:
     from flightlog.batch import ResultStore
-    from flightlog.batch.comparison import compare_store, render_text
+    from flightlog.batch.compare_text import render_text
+    from flightlog.batch.comparison import compare_store
     from flightlog.jsonout import dumps
 
     if bool(args.db) == bool(args.logs):

@@ -32,7 +32,7 @@ from flightlog.formats.df_walk import (
     CHAR_SIZES,
     END_TRUNCATED,
     copy_records,
-    fill_time,
+    inherit_time,
     order_by_type,
     prescan_fmt_offsets,
     walk_records,
@@ -93,9 +93,9 @@ def parse_dataflash(buffer, *, messages: set[str] | None = None, name: str = "<b
         type_id = int(buf[end_offset + 2])
         d = _definition_at(segments, type_id, end_offset)
         issues.append(truncated_issue(end_offset, type_id, d.name, d.length, len(buf) - end_offset))
-    groups = _group_records(rec_off, rec_type, segments)
+    groups, type_counts = _group_records(rec_off, rec_type, segments)
     wanted = None if messages is None else set(messages) | METADATA_MESSAGES
-    frames, formats = _decode(buf, rec_off, groups, wanted, len(rec_off), issues)
+    frames, formats = _decode(buf, rec_off, rec_type, type_counts, groups, wanted, issues)
     _attach_units(frames, formats, groups)
     return ParsedLog(messages=frames, formats=formats, issues=issues, format="dataflash")
 
@@ -225,8 +225,9 @@ def _span_issues(buf, skip_start, skip_end, segments) -> list[ParseIssue]:
     return out
 
 
-def _group_records(rec_off, rec_type, segments) -> dict[str, list[tuple[Definition, np.ndarray]]]:
-    """Record indices (into the walk's arrays) per message name and definition, file order."""
+def _group_records(rec_off, rec_type, segments) -> tuple[dict[str, list[tuple[Definition, np.ndarray]]], np.ndarray]:
+    """Record indices (into the walk's arrays) per message name and definition, file order; and
+    the number of records per type id."""
     order, counts = order_by_type(rec_type)
     bounds = np.concatenate(([0], np.cumsum(counts)))
     groups: dict[str, list[tuple[Definition, np.ndarray]]] = {}
@@ -247,18 +248,28 @@ def _group_records(rec_off, rec_type, segments) -> dict[str, list[tuple[Definiti
             parts = [(d, np.sort(np.concatenate(chunks))) for d, chunks in by_def.items()]
         for d, part in parts:
             groups.setdefault(d.name, []).append((d, part))
-    return groups
+    return groups, counts
 
 
-def _time_values(d: Definition, cols: dict[str, np.ndarray]) -> np.ndarray | None:
-    """Seconds since boot from a record's own time column (None: the record has none)."""
+#: format characters a time column may have (numbers; anything else counts as no time column)
+_NUMERIC_CHARS = frozenset("BbMHhIiQqfdgcCeEL")
+
+
+def _time_column(d: Definition, cols: dict[str, np.ndarray]) -> tuple[str, float] | None:
+    """(label, divisor to seconds) of a record's own time column (None: the record has none).
+
+    TimeUS in microseconds; TimeMS in milliseconds; TimeMS-era GPS: TimeMS is GPS week time, T
+    is boot time in milliseconds.
+    """
     if "TimeUS" in cols:
-        return cols["TimeUS"].astype(np.float64) / 1e6
-    if _GPS_NAME.fullmatch(d.name):  # TimeMS-era GPS: TimeMS is GPS week time; T is boot time
-        return cols["T"].astype(np.float64) / 1e3 if "T" in cols else None
-    if "TimeMS" in cols:
-        return cols["TimeMS"].astype(np.float64) / 1e3
-    return None
+        label, div = "TimeUS", 1e6
+    elif _GPS_NAME.fullmatch(d.name):
+        label, div = "T", 1e3
+    else:
+        label, div = "TimeMS", 1e3
+    if label not in cols or d.format[dict(column_labels(d)[0])[label]] not in _NUMERIC_CHARS:
+        return None
+    return label, div
 
 
 def _time_columns(d: Definition) -> set[str]:
@@ -269,7 +280,7 @@ def _time_columns(d: Definition) -> set[str]:
     return {"TimeMS"}
 
 
-def _decode(buf, rec_off, groups, wanted, n_records, issues):
+def _decode(buf, rec_off, rec_type, type_counts, groups, wanted, issues):
     # plan: every (name, definition) group gets a row-major run of its records in one buffer
     plans: list[tuple[str, Definition, np.ndarray, RecordPlan, bool, int]] = []
     base = 0
@@ -282,22 +293,25 @@ def _decode(buf, rec_off, groups, wanted, n_records, issues):
             plans.append((msg_name, d, idx, plan, full, base))
             base += plan.size * len(idx)
             base += -base % ALIGN
-    data = _copy_rows(buf, rec_off, plans, n_records, base)
-    time_rec = np.full(n_records, np.nan)
+    data, rec_group = _copy_rows(buf, rec_off, rec_type, type_counts, plans, base)
+    counts = np.array([len(p[2]) for p in plans], dtype=np.int64)
+    time_base = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
+    times = np.empty(int(counts.sum()), dtype=np.float64)  # every planned record's time_s
+    has_time = np.zeros(len(plans), dtype=np.bool_)
     decoded: dict[str, list[tuple[Definition, np.ndarray, dict[str, np.ndarray]]]] = {}
-    for msg_name, d, idx, plan, full, start in plans:
+    for g, (msg_name, d, idx, plan, full, start) in enumerate(plans):
         cols = columns_from_rows(data, plan, start, len(idx))
+        t = times[time_base[g]:time_base[g] + len(idx)]
+        own = _time_column(d, cols)
+        if own is not None:
+            np.divide(cols[own[0]], own[1], out=t, dtype=np.float64)
+            has_time[g] = True
         if full:
+            cols["time_s"] = t
             decoded.setdefault(msg_name, []).append((d, idx, cols))
-            _, notes = column_labels(d)
-            for note in notes:
+            for note in column_labels(d)[1]:
                 issues.append(ParseIssue(ISSUE_NOTE, None, 0, f"{d.name} (type {d.type_id}): {note}"))
-        t = _time_values(d, cols)
-        if t is not None:
-            time_rec[idx] = t
-            if full:
-                cols["time_s"] = t
-    if not fill_time(time_rec):
+    if not inherit_time(rec_group, has_time, time_base, times):
         issues.append(ParseIssue(ISSUE_TIME, None, 0,
                                  "no record has a TimeUS / TimeMS (or GPS T) column: time_s is NaN"))
     frames: dict[str, pd.DataFrame] = {}
@@ -305,8 +319,6 @@ def _decode(buf, rec_off, groups, wanted, n_records, issues):
     for msg_name, parts in decoded.items():
         pieces = []
         for d, idx, cols in parts:
-            if "time_s" not in cols:  # no own time column: inherited from the records before
-                cols["time_s"] = time_rec[idx]
             pieces.append((idx, pd.DataFrame(cols, copy=False)))
         if len(pieces) == 1:
             frame = pieces[0][1]
@@ -329,15 +341,26 @@ def _decode(buf, rec_off, groups, wanted, n_records, issues):
 ALIGN = 64
 
 
-def _copy_rows(buf, rec_off, plans, n_records, total) -> np.ndarray:
-    """One buffer holding every planned group's rows (see ``df_walk.copy_records``)."""
-    rec_group = np.full(n_records, -1, dtype=np.int32)
+def _copy_rows(buf, rec_off, rec_type, type_counts, plans, total):
+    """Every planned group's rows in one buffer (see ``df_walk.copy_records``), and each
+    record's group (-1: not planned)."""
+    # by type id where a type is one planned group (the rule); record by record where it is not
+    per_type: dict[int, list[int]] = {}
     for g, p in enumerate(plans):
-        rec_group[p[2]] = g
+        per_type.setdefault(p[1].type_id, []).append(g)
+    type_group = np.full(256, -1, dtype=np.int32)
+    for type_id, gs in per_type.items():
+        if len(gs) == 1 and len(plans[gs[0]][2]) == type_counts[type_id]:
+            type_group[type_id] = gs[0]
+    rec_group = type_group[rec_type]
+    for type_id, gs in per_type.items():
+        if type_group[type_id] < 0:
+            for g in gs:
+                rec_group[plans[g][2]] = g
     src = np.array([p[3].src for p in plans], dtype=np.int64)
     size = np.array([p[3].size for p in plans], dtype=np.int64)
     start = np.array([p[5] for p in plans], dtype=np.int64)
-    return copy_records(buf, rec_off, rec_group, src, size, start, total)
+    return copy_records(buf, rec_off, rec_group, src, size, start, total), rec_group
 
 
 def _attach_units(frames, formats, groups) -> None:

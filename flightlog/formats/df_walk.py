@@ -14,13 +14,12 @@ Two walks, both following pymavlink 2.4.50:
   skipped and the walk is exactly pymavlink's.
 
 Then :func:`order_by_type` (counting sort), :func:`copy_records` (each record's bytes as a row of
-its group's row-major run), :func:`distinct_rows` (hash dedupe of fixed-width strings) and :func:`fill_time` (inherited time stamps). All work on ``uint8``
-arrays and never create a Python object per record.
+its group's row-major run), :func:`inherit_time` (time of records without a time column) and
+:func:`distinct_rows` (hash dedupe of fixed-width strings). All work on ``uint8`` arrays and
+never create a Python object per record.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from numba import njit
@@ -213,76 +212,7 @@ def walk_records(buf, initial_lengths, char_sizes=CHAR_SIZES, validate_after_ski
 
 
 @njit(cache=True)
-def fill_time(time_rec):
-    """Forward-fill NaNs in place (file order), then give leading NaNs the first value."""
-    n = time_rec.shape[0]
-    last = np.nan
-    first = -1
-    for i in range(n):
-        t = time_rec[i]
-        if np.isnan(t):
-            time_rec[i] = last
-        else:
-            if first < 0:
-                first = i
-            last = t
-    if first > 0:
-        v = time_rec[first]
-        for i in range(first):
-            time_rec[i] = v
-    return first >= 0
-
-
-
-#: ``copy_records`` time field kinds (how the stored bytes read as a number)
-TIME_NONE = -1
-TIME_KINDS = {"B": 0, "M": 1, "b": 1, "H": 2, "C": 2, "h": 3, "c": 3, "I": 4, "E": 4, "i": 5, "e": 5, "L": 5,
-              "Q": 6, "q": 7, "f": 8, "d": 9, "g": 10}
-
-
-@njit(cache=True)
-def _half_to_double(bits):
-    """IEEE binary16 bit pattern -> its (exact) float64 value."""
-    sign = -1.0 if bits & 0x8000 else 1.0
-    exp = (bits >> 10) & 0x1F
-    frac = bits & 0x3FF
-    if exp == 0:
-        return sign * math.ldexp(float(frac), -24)
-    if exp == 31:
-        return sign * np.inf if frac == 0 else np.nan
-    return sign * math.ldexp(float(frac + 1024), exp - 25)
-
-
-@njit(cache=True)
-def _read_number(buf, at, kind):
-    """The number stored little-endian at ``buf[at]`` as float64 (``TIME_KINDS`` ``kind``)."""
-    if kind == 8 or kind == 9:
-        size = 4 if kind == 8 else 8
-        bits = np.uint64(0)
-        for b in range(size):
-            bits |= np.uint64(buf[at + b]) << np.uint64(8 * b)
-        if kind == 8:
-            return np.float64(np.array([np.uint32(bits)]).view(np.float32)[0])
-        return np.array([bits]).view(np.float64)[0]
-    if kind == 10:
-        return _half_to_double(np.int64(buf[at]) | (np.int64(buf[at + 1]) << 8))
-    size = 1 << (kind >> 1)
-    bits = np.uint64(0)
-    for b in range(size):
-        bits |= np.uint64(buf[at + b]) << np.uint64(8 * b)
-    if kind & 1 and size < 8:  # signed: sign-extend
-        top = np.uint64(1) << np.uint64(8 * size - 1)
-        if bits & top:
-            return np.float64(np.int64(bits) - np.int64(top << np.uint64(1)))
-        return np.float64(np.int64(bits))
-    if kind & 1:
-        return np.float64(np.int64(bits))
-    return np.float64(bits)
-
-
-@njit(cache=True)
-def copy_records(buf, rec_off, rec_group, group_src, group_len, group_base, total,
-                 time_at, time_kind, time_inv, time_div, time_base, n_time):
+def copy_records(buf, rec_off, rec_group, group_src, group_len, group_base, total):
     """Copy every record's wanted bytes into its group's row-major run, in one pass in file order.
 
     Record ``i`` belongs to group ``g = rec_group[i]`` (< 0: not wanted); its payload bytes
@@ -290,22 +220,10 @@ def copy_records(buf, rec_off, rec_group, group_src, group_len, group_base, tota
     ``group_base[g]``, so a group's run is an ``(n, group_len[g])`` array of rows that a
     structured dtype turns into (strided) columns. Writes are one sequential stream per group.
     Unsigned indices let LLVM vectorise the byte loop (about 5x faster than signed ones).
-
-    Time in the same pass: a group with a time field (``time_kind[g] != TIME_NONE``, stored at
-    payload offset ``time_at[g]``) gets ``stored / time_inv[g]`` (when ``time_inv[g]`` is not 0:
-    pymavlink's scaled value) ``/ time_div[g]`` seconds; a group without one inherits the last
-    non-NaN time before the record (records before the first one get the first). Row ``r`` of
-    group ``g`` gets its time at ``times[time_base[g] + r]``.
-
-    Returns (rows buffer, times, whether any record had a non-NaN time).
     """
     out = np.empty(total, dtype=np.uint8)
-    times = np.empty(n_time, dtype=np.float64)
     pos = group_base.copy()
-    row = time_base.copy()
     one = np.uintp(1)
-    last = np.nan
-    first = -1
     for i in range(rec_off.shape[0]):
         g = np.intp(rec_group[i])
         if g < 0:
@@ -318,31 +236,53 @@ def copy_records(buf, rec_off, rec_group, group_src, group_len, group_base, tota
             out[dst + j] = buf[src + j]
             j += one
         pos[g] = dst + size
-        kind = time_kind[g]
-        if kind == TIME_NONE:
-            times[row[g]] = last
-        else:
-            t = _read_number(buf, rec_off[i] + 3 + time_at[g], kind)
-            if time_inv[g] != 0.0:
-                t = t / time_inv[g]
-            t = t / time_div[g]
-            times[row[g]] = t
+    return out
+
+
+@njit(cache=True)
+def inherit_time(rec_group, has_time, time_base, times):
+    """Give the records of groups without a time column the time of the records before them.
+
+    Row ``r`` of group ``g`` (records in file order, ``rec_group`` as in :func:`copy_records`)
+    has its time at ``times[time_base[g] + r]``: already there when ``has_time[g]``; otherwise
+    set here to the last non-NaN time of an earlier record, or, for records before the first
+    one, to that first time. Returns whether any record has a non-NaN time.
+    """
+    row = time_base.copy()
+    last = np.nan
+    first = -1
+    for i in range(rec_group.shape[0]):
+        g = np.intp(rec_group[i])
+        if g < 0:
+            continue
+        if has_time[g]:
+            t = times[row[g]]
             if not np.isnan(t):
                 if first < 0:
                     first = i
-                    v = t
                 last = t
+        else:
+            times[row[g]] = last
         row[g] += 1
-    if first > 0:  # records before the first time inherit it
+    if first > 0:  # the records before the first time: NaN so far, now that first time
+        v = np.nan
+        row[:] = time_base
+        for i in range(first + 1):
+            g = np.intp(rec_group[i])
+            if g < 0:
+                continue
+            if i == first:
+                v = times[row[g]]
+            row[g] += 1
         row[:] = time_base
         for i in range(first):
             g = np.intp(rec_group[i])
             if g < 0:
                 continue
-            if time_kind[g] == TIME_NONE:
+            if not has_time[g]:
                 times[row[g]] = v
             row[g] += 1
-    return out, times, first >= 0
+    return first >= 0
 
 
 @njit(cache=True)

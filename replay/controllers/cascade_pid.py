@@ -64,14 +64,19 @@ PARAM_MAP: dict[str, tuple[str, float]] = {
     "WPNAV_SPEED_DN": ("speed_dn_mps", 0.01),
 }
 #: older names (Copter 3.x) for the same gains
-LEGACY_PARAM_MAP: dict[str, str] = {
+LEGACY_PARAM_MAP: dict[str, str] = {  # used only when the modern name is absent
     "STB_RLL_P": "ATC_ANG_RLL_P", "STB_PIT_P": "ATC_ANG_PIT_P", "STB_YAW_P": "ATC_ANG_YAW_P",
     "RATE_RLL_P": "ATC_RAT_RLL_P", "RATE_RLL_I": "ATC_RAT_RLL_I", "RATE_RLL_D": "ATC_RAT_RLL_D",
     "RATE_PIT_P": "ATC_RAT_PIT_P", "RATE_PIT_I": "ATC_RAT_PIT_I", "RATE_PIT_D": "ATC_RAT_PIT_D",
     "RATE_YAW_P": "ATC_RAT_YAW_P", "RATE_YAW_I": "ATC_RAT_YAW_I", "RATE_YAW_D": "ATC_RAT_YAW_D",
     "POS_XY_P": "PSC_POSXY_P", "VEL_XY_P": "PSC_VELXY_P", "VEL_XY_I": "PSC_VELXY_I",
     "POS_Z_P": "PSC_POSZ_P", "VEL_Z_P": "PSC_VELZ_P", "ACCEL_Z_P": "PSC_ACCZ_P", "ACCEL_Z_I": "PSC_ACCZ_I",
-    "ACCEL_Z_D": "PSC_ACCZ_D", "ACCEL_Z_IMAX": "PSC_ACCZ_IMAX", "THR_MID": None,
+    "ACCEL_Z_D": "PSC_ACCZ_D", "ACCEL_Z_IMAX": "PSC_ACCZ_IMAX",
+    # Copter 3.2-3.3 names
+    "THR_ALT_P": "PSC_POSZ_P", "THR_RATE_P": "PSC_VELZ_P", "THR_ACCEL_P": "PSC_ACCZ_P",
+    "THR_ACCEL_I": "PSC_ACCZ_I", "THR_ACCEL_D": "PSC_ACCZ_D", "THR_ACCEL_IMAX": "PSC_ACCZ_IMAX",
+    "HLD_LAT_P": "PSC_POSXY_P", "LOITER_LAT_P": "PSC_VELXY_P", "LOITER_LAT_I": "PSC_VELXY_I",
+    "LOITER_LAT_D": "PSC_VELXY_D",
 }
 
 # gains layout
@@ -162,7 +167,7 @@ class CascadeGains:
         values: dict[str, float] = {}
         used: list[str] = []
         for legacy, modern in LEGACY_PARAM_MAP.items():
-            if modern and legacy in params and modern not in params:
+            if legacy in params and modern not in params:
                 field_name, scale = PARAM_MAP[modern]
                 values[field_name] = float(params[legacy]) * scale
                 used.append(legacy)

@@ -1,0 +1,162 @@
+"""The result database's schema: DDL per version, migrations, and the version check.
+
+Version 1 is described in :mod:`flightlog.batch.store`. A migration ``MIGRATIONS[v]`` brings a
+database from version ``v - 1`` to ``v`` inside the caller's transaction; :func:`migrate` applies
+the missing ones in order and refuses a database whose version is newer than this code knows.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+from typing import Callable
+
+from flightlog.errors import FlightLogError
+
+SCHEMA_VERSION = 1
+
+
+class StoreError(FlightLogError, RuntimeError):
+    """The result database cannot be used (locked beyond the timeout, not a database)."""
+
+
+class StoreVersionError(StoreError):
+    """The database was written by a newer flightlog whose schema this version does not know."""
+
+
+_SCHEMA_V1 = """
+CREATE TABLE logs (
+    id INTEGER PRIMARY KEY,
+    sha256 TEXT NOT NULL,
+    tool_version TEXT NOT NULL,
+    path TEXT NOT NULL,
+    name TEXT NOT NULL,
+    directory TEXT NOT NULL,
+    format TEXT,
+    size_bytes INTEGER,
+    vehicle TEXT,
+    firmware TEXT,
+    firmware_version TEXT,
+    param_hash TEXT,
+    gains_hash TEXT,
+    gains_json TEXT,
+    label TEXT,
+    n_flights INTEGER NOT NULL DEFAULT 0,
+    issues_json TEXT,
+    report_path TEXT,
+    evaluated_at TEXT NOT NULL,
+    elapsed_s REAL,
+    UNIQUE (sha256, tool_version)
+);
+CREATE TABLE params (
+    log_id INTEGER NOT NULL REFERENCES logs(id) ON DELETE CASCADE,
+    name TEXT NOT NULL,
+    value REAL,
+    PRIMARY KEY (log_id, name)
+) WITHOUT ROWID;
+CREATE TABLE runs (
+    id INTEGER PRIMARY KEY,
+    log_id INTEGER NOT NULL REFERENCES logs(id) ON DELETE CASCADE,
+    name TEXT NOT NULL,
+    gains_json TEXT,
+    fidelity_json TEXT,
+    document_json TEXT NOT NULL,
+    UNIQUE (log_id, name)
+);
+CREATE TABLE metrics (
+    id INTEGER PRIMARY KEY,
+    run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
+    flight_index INTEGER NOT NULL,
+    flight_start_s REAL,
+    flight_end_s REAL,
+    phase TEXT NOT NULL,
+    phase_start_s REAL,
+    phase_end_s REAL,
+    phase_source TEXT,
+    axis TEXT NOT NULL,
+    quantity TEXT NOT NULL,
+    unit TEXT,
+    desired TEXT,
+    actual TEXT,
+    scale REAL,
+    n INTEGER,
+    coverage REAL,
+    excluded TEXT,
+    mean_abs_error REAL,
+    std_error REAL,
+    percent_of_mean_actual REAL,
+    bias REAL,
+    rmse REAL,
+    max_abs_error REAL,
+    p95_abs_error REAL
+);
+CREATE INDEX metrics_run ON metrics(run_id);
+CREATE TABLE failures (
+    id INTEGER PRIMARY KEY,
+    path TEXT NOT NULL,
+    run TEXT NOT NULL DEFAULT '',
+    sha256 TEXT,
+    tool_version TEXT NOT NULL,
+    label TEXT,
+    error_type TEXT NOT NULL,
+    error TEXT NOT NULL,
+    detail TEXT,
+    failed_at TEXT NOT NULL,
+    UNIQUE (path, tool_version, run)
+);
+CREATE VIEW metric_rows AS
+    SELECT l.id AS log_id, l.sha256, l.path, l.name AS log_name, l.directory, l.format,
+           l.vehicle, l.firmware, l.firmware_version, l.param_hash, l.gains_hash, l.label,
+           l.tool_version, l.report_path, r.id AS run_id, r.name AS run, r.gains_json,
+           m.flight_index, m.flight_start_s, m.flight_end_s, m.phase, m.phase_start_s,
+           m.phase_end_s, m.phase_source, m.axis, m.quantity, m.unit, m.desired, m.actual,
+           m.scale, m.n, m.coverage, m.excluded, m.mean_abs_error, m.std_error,
+           m.percent_of_mean_actual, m.bias, m.rmse, m.max_abs_error, m.p95_abs_error
+    FROM metrics m JOIN runs r ON r.id = m.run_id JOIN logs l ON l.id = r.log_id;
+"""
+
+#: version -> function(connection) bringing the schema from version-1 to version
+MIGRATIONS: dict[int, Callable[[sqlite3.Connection], None]] = {
+    1: lambda con: _executescript_in_transaction(con, _SCHEMA_V1),
+}
+
+
+def _executescript_in_transaction(con: sqlite3.Connection, script: str) -> None:
+    # executescript() would COMMIT first; run statement by statement inside our transaction
+    for statement in script.split(";"):
+        if statement.strip():
+            con.execute(statement)
+
+
+def read_version(con: sqlite3.Connection) -> int:
+    """The schema version of the database (0 for an empty one)."""
+    has_table = con.execute(
+        "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'schema_version'"
+    ).fetchone()
+    if not has_table:
+        if con.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()[0]:
+            raise StoreError("database has tables but no schema_version table: not a flightlog result database")
+        return 0
+    row = con.execute("SELECT MAX(version) FROM schema_version").fetchone()
+    return int(row[0] or 0)
+
+
+def migrate(con: sqlite3.Connection, path: str) -> None:
+    """Bring the database on ``con`` (inside a write transaction) to :data:`SCHEMA_VERSION`.
+
+    Raises :class:`StoreVersionError` for a database written by a newer flightlog, without
+    touching it, and :class:`StoreError` for a database that is not a result database.
+    """
+    version = read_version(con)
+    if version > SCHEMA_VERSION:
+        raise StoreVersionError(
+            f"{path}: result database has schema version {version}, written by a newer flightlog; "
+            f"this flightlog knows versions up to {SCHEMA_VERSION} (upgrade flightlog or use another --db)"
+        )
+    if version == SCHEMA_VERSION:
+        return
+    if version == 0:
+        con.execute("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)")
+    for target in range(version + 1, SCHEMA_VERSION + 1):
+        MIGRATIONS[target](con)
+    con.execute("DELETE FROM schema_version")
+    con.execute("INSERT INTO schema_version (version) VALUES (?)", (SCHEMA_VERSION,))
