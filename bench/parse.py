@@ -138,9 +138,13 @@ def status(key):
 with open("/proc/self/clear_refs", "w") as f:  # reset the peak (VmHWM) to the current RSS
     f.write("5")
 before = status("VmRSS:")
+anon_before = status("RssAnon:")
+print("ready", flush=True)
+sys.stdin.readline()  # the parent starts polling RssAnon, then lets us read
 result = reader({path!r})
 print(json.dumps({{"before_kib": before, "peak_kib": status("VmHWM:"), "import_s": t1 - t0,
-                  "first_read_s": t2 - t1}}))
+                  "first_read_s": t2 - t1, "anon_before_kib": anon_before}}), flush=True)
+sys.stdin.readline()  # keep the result alive until the parent has taken its last sample
 """
 
 
@@ -153,11 +157,38 @@ def fresh_process(path: Path) -> dict | None:
         return None
     warm = str(WARMUP_LOG if WARMUP_LOG.exists() else path)
     code = RSS_CHILD.format(repo=str(REPO), bench=str(REPO / "bench"), warm=warm, path=str(path))
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=str(REPO))
-    if done.returncode != 0:
-        print(done.stderr, file=sys.stderr)
+    child = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, cwd=str(REPO))
+    if child.stdout.readline().strip() != "ready":
+        print(child.communicate()[1], file=sys.stderr)
         return None
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    status_file = Path(f"/proc/{child.pid}/status")
+    anon_peak = 0
+    child.stdin.write("go\n")
+    child.stdin.flush()
+    # poll the child's anonymous resident memory (not the file's page-cache pages) from outside,
+    # so the sampling also sees the compiled kernels, which hold the GIL
+    import selectors
+
+    sel = selectors.DefaultSelector()
+    sel.register(child.stdout, selectors.EVENT_READ)
+    line = ""
+    while not line:
+        for text in status_file.read_text().splitlines():
+            if text.startswith("RssAnon:"):
+                anon_peak = max(anon_peak, int(text.split()[1]))
+        if sel.select(timeout=0.0005):
+            line = child.stdout.readline()
+    for text in status_file.read_text().splitlines():
+        if text.startswith("RssAnon:"):
+            anon_peak = max(anon_peak, int(text.split()[1]))
+    out, err = child.communicate("done\n")
+    if child.returncode != 0 or not line.strip():
+        print(err, file=sys.stderr)
+        return None
+    info = json.loads(line)
+    info["anon_peak_kib"] = anon_peak
+    return info
 
 
 def main(argv=None) -> int:
@@ -198,6 +229,9 @@ def main(argv=None) -> int:
             growth = (info["peak_kib"] - info["before_kib"]) * 1024
             print(f"        peak RSS growth in a fresh process {growth / 1e6:.1f} MB = {growth / size:.2f} x file size "
                   f"(includes the mmapped file's pages)")
+            anon = (info["anon_peak_kib"] - info["anon_before_kib"]) * 1024
+            print(f"        peak anonymous RSS growth (sampled from outside every ~0.5 ms) {anon / 1e6:.1f} MB = "
+                  f"{anon / size:.2f} x file size (the memory the read allocates; the file's pages are page cache)")
             print(f"fresh process: import {info['import_s']:.2f} s, first read of {WARMUP_LOG.name} "
                   f"{info['first_read_s']:.2f} s (numba loads its cached kernels; compiles them if no cache)")
     return 0

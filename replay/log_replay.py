@@ -317,6 +317,9 @@ class ReplayResult:
     reference: LogReference
     vehicle: VehicleParams
     notes: tuple[str, ...] = ()
+    disturbances: dict | None = None
+    """``DisturbanceSet.describe()`` of the simulated runs' disturbances; None: disturbance-free."""
+    seed: int | None = None
 
     def to_dict(self) -> dict:
         """The ``flightlog.replay/1`` document (dump with ``flightlog.jsonout.dumps``)."""
@@ -327,6 +330,7 @@ class ReplayResult:
                 "log": self.recorded.log_info(),
                 "window_s": [self.reference.start_s, self.reference.end_s],
                 "vehicle": self.vehicle.to_dict(), "sources": self.reference.sources,
+                "disturbances": self.disturbances, "seed": self.seed,
                 "runs": [recorded] + [run.to_dict() for run in self.runs], "issues": issues}
 
 
@@ -434,4 +438,5 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
                                 phases_overridden=recorded.phases_overridden)
         fid = fidelity(recorded.pairs, pairs, flights, ref.start_s, ref.end_s)
         runs.append(ReplayRun(ctrl.name, result, run_log, evaluation, fid))
-    return ReplayResult(log, ref.mode, mode, recorded, tuple(runs), ref, vehicle, tuple(notes))
+    return ReplayResult(log, ref.mode, mode, recorded, tuple(runs), ref, vehicle, tuple(notes),
+                        disturbances.describe() if disturbances is not None else None, seed)

@@ -68,6 +68,12 @@ def test_replay_with_a_vehicle_file_and_disturbance(simulated, tmp_path, capsys)
     doc = json.loads(capsys.readouterr().out)
     assert doc["vehicle"]["name"] == "heavier" and doc["vehicle"]["mass_kg"] == 6.0
     assert doc["runs"][1]["fidelity"]["z"]["rmse"] > 0.0
+    assert [m["kind"] for m in doc["disturbances"]["members"]] == ["torque", "chimney"] and doc["seed"] == 4
+
+
+def test_replay_says_when_the_simulated_runs_fly_in_still_air(simulated, capsys):
+    assert main(["replay", str(simulated), "--controller", "hybrid"]) == 0
+    assert "disturbances: none" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("argv, message", [

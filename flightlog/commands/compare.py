@@ -18,7 +18,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "compare", help="compare groups of stored flights: distributions, medians with CIs, Mann-Whitney U",
         description="Group the flights of a result database (or of LOGS, evaluated now into a temporary "
                     "database) and compare them per phase and axis: distributions (box plots), medians with "
-                    "seeded bootstrap 95%% confidence intervals and Mann-Whitney U p-values against the "
+                    "seeded bootstrap 95% confidence intervals and Mann-Whitney U p-values against the "
                     "baseline group (Holm-adjusted), plus the parameter differences between groups. Replay "
                     "runs are groups of their own.")
     p.add_argument("logs", nargs="*", metavar="LOG", help="logs or directories (instead of --db)")

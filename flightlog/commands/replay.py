@@ -47,7 +47,10 @@ def format_replay(result) -> str:
     lines = [f"{result.log.source.path}: replay in {result.mode} mode"
              + (f" (asked for {result.requested_mode})" if result.mode != result.requested_mode else ""),
              f"vehicle: {result.vehicle.name}, {result.vehicle.frame}, {result.vehicle.mass_kg:g} kg; "
-             f"window {result.reference.start_s:.1f}-{result.reference.end_s:.1f} s since boot"]
+             f"window {result.reference.start_s:.1f}-{result.reference.end_s:.1f} s since boot",
+             "disturbances: " + (", ".join(m.get("kind", "?") for m in result.disturbances["members"])
+                                 + f" (seed {result.seed})" if result.disturbances
+                                 else "none (the simulated runs fly in still air; see --disturbance)")]
     blocks = [("recorded", result.recorded, None)] + [(run.name, run.evaluation, run.fidelity) for run in result.runs]
     for name, evaluation, fid in blocks:
         lines.append("")

@@ -28,6 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--phases", metavar="SPEC",
                    help="explicit phases in seconds since boot, e.g. takeoff=0:200,flight=200:1250,land=1250:1500")
     p.add_argument("--vehicle", metavar="FILE.toml", help="vehicle parameters for the replay (TOML)")
+    p.add_argument("--disturbance", metavar="SPEC",
+                   help="disturbances for the replay runs, as in 'flightlog replay --disturbance' "
+                        "(e.g. chimney:6.5,torque:0.05)")
     p.add_argument("--no-figures", action="store_true", help="tables only (faster, smaller)")
     p.add_argument("--quiet", action="store_true", help="nothing on stderr but errors")
     p.set_defaults(run=run)
@@ -56,6 +59,12 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--vehicle: {args.vehicle}: no such file")
     if args.vehicle is not None and not replay:
         raise UsageError("--vehicle is only used with --replay")
+    if args.disturbance is not None:
+        if not replay:
+            raise UsageError("--disturbance is only used with --replay")
+        from replay.disturbances import parse_spec
+
+        parse_spec(args.disturbance)  # usage errors before the (long) read
     output = Path(args.output) if args.output else Path.cwd() / (Path(args.log).stem + ".html")
     if output.suffix.lower() != ".html":
         raise UsageError(f"-o: {output}: the report file must end in .html (the JSON goes beside it)")
@@ -63,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
     say(f"reading {args.log}")
     log = flightlog.read(args.log)
     html_path, json_path = write_report(log, output, phases_spec=args.phases, replay=replay,
-                                        vehicle_file=args.vehicle, figures=not args.no_figures, progress=say)
+                                        vehicle_file=args.vehicle, disturbance=args.disturbance,
+                                        figures=not args.no_figures, progress=say)
     say("done")
     if not args.quiet:
         print(f"wrote {html_path} and {json_path}", file=sys.stderr)

@@ -34,7 +34,8 @@ class Report:
 
 
 def make_report(log: FlightLog, *, phases_spec: str | None = None, replay: Sequence[str] = (),
-                vehicle_file: str | None = None, figures: bool = True, max_figure_flights: int | None = None,
+                vehicle_file: str | None = None, disturbance: str | None = None, figures: bool = True,
+                max_figure_flights: int | None = None,
                 progress: Callable[[str], None] | None = None) -> Report:
     """Analyse ``log`` and render its report (no file is written).
 
@@ -42,7 +43,8 @@ def make_report(log: FlightLog, *, phases_spec: str | None = None, replay: Seque
     :data:`flightlog.report.context.MAX_FIGURE_FLIGHTS`). The document is the ``flightlog.metrics/1`` dict; with ``replay`` it also has a ``"replay"``
     key holding the ``flightlog.replay/1`` document.
     """
-    inputs = analyse(log, phases_spec=phases_spec, replay=replay, vehicle_file=vehicle_file, progress=progress)
+    inputs = analyse(log, phases_spec=phases_spec, replay=replay, vehicle_file=vehicle_file,
+                     disturbance=disturbance, progress=progress)
     extra = {} if max_figure_flights is None else {"max_figure_flights": max_figure_flights}
     context = build_context(log, inputs, figures=figures, progress=progress, **extra)
     if progress is not None:

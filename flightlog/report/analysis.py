@@ -70,7 +70,8 @@ def parse_replay_list(text: str | None) -> tuple[str, ...]:
 
 
 def analyse(log: FlightLog, *, phases_spec: str | None = None, replay: Sequence[str] = (),
-            vehicle_file: str | None = None, progress: Callable[[str], None] | None = None) -> ReportInputs:
+            vehicle_file: str | None = None, disturbance: str | None = None,
+            progress: Callable[[str], None] | None = None) -> ReportInputs:
     """Run the evaluation (and the replay when asked) on ``log``.
 
     A log without any desired/actual pair still gets a report: its flights come from the phase
@@ -111,7 +112,8 @@ def analyse(log: FlightLog, *, phases_spec: str | None = None, replay: Sequence[
     replay_doc, replay_pairs = None, {}
     if replay:
         say("replay")
-        replay_doc, replay_pairs, replay_notes = _run_replay(log, tuple(replay), phases_spec, vehicle_file)
+        replay_doc, replay_pairs, replay_notes = _run_replay(log, tuple(replay), phases_spec, vehicle_file,
+                                                                 disturbance)
         notes += replay_notes
     return ReportInputs(metrics=doc, pairs=pairs, sufficiency=list(sufficiency), evaluation=ev,
                         replay_requested=tuple(replay), replay=replay_doc, replay_pairs=replay_pairs, notes=notes)
@@ -125,7 +127,7 @@ def _log_info(log: FlightLog) -> dict:
 
 
 def _run_replay(log: FlightLog, runs: tuple[str, ...], phases_spec: str | None,
-                vehicle_file: str | None) -> tuple[dict | None, dict, list[str]]:
+                vehicle_file: str | None, disturbance: str | None = None) -> tuple[dict | None, dict, list[str]]:
     """The ``flightlog.replay/1`` document and each run's aligned signal pairs (for overlays).
 
     A log the replay cannot drive (no attitude setpoints, no throttle) gives a note instead of
@@ -133,12 +135,14 @@ def _run_replay(log: FlightLog, runs: tuple[str, ...], phases_spec: str | None,
     """
     from flightlog.errors import MissingMessageError
     from flightlog.jsonout import json_safe
+    from replay.disturbances import parse_spec
     from replay.log_replay import replay_log
     from replay.vehicle import load_vehicle
 
     vehicle = load_vehicle(vehicle_file) if vehicle_file else None
+    disturbances = parse_spec(disturbance) if disturbance else None
     try:
-        result = replay_log(log, mode="full", controllers=runs, vehicle=vehicle)
+        result = replay_log(log, mode="full", controllers=runs, vehicle=vehicle, disturbances=disturbances)
     except MissingMessageError as exc:
         return None, {}, [f"the replay cannot run on this log: {exc}"]
     notes = []

@@ -46,7 +46,11 @@ def section(inputs, doc_flights: list[dict], figures: bool) -> dict:
     out = _empty(True, notes)
     out["lead"] = (f"Replay mode: {doc.get('mode', 'unknown')}. The logged setpoints were flown again through "
                    f"{', '.join(n for n in names if n != 'recorded') or 'no controller'} on the simulated vehicle; "
-                   "'recorded' is the real flight.")
+                   "'recorded' is the real flight. Disturbances of the simulated runs: "
+                   + (", ".join(str(m.get("kind", "?")) for m in doc["disturbances"].get("members", []))
+                      + f" (seed {doc.get('seed')})" if doc.get("disturbances")
+                      else "none (still air: pass --disturbance to add chimney flow, wind, random torques)")
+                   + ".")
     out["remarks"] = [str(i.get("message", "")) for i in doc.get("issues", []) if i.get("kind") == "replay"]
     # fidelity: RMSE of simulated vs recorded actual, per run and axis
     fid_axes: list[str] = []
