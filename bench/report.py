@@ -1,4 +1,4 @@
-"""Time ``flightlog report`` on a ~20 MB log (a simulated 40-minute log with three flights) and check its size.
+"""Time ``flightlog report`` on a ~20 MB log (a simulated 42-minute log with three flights) and check its size.
 
     python bench/report.py                 # build the log in a temp dir, time the report
     python bench/report.py --log FILE.bin  # time the report of an existing log
@@ -143,7 +143,7 @@ def _cpu_s() -> float:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--log", help="time this log instead of a simulated one")
-    ap.add_argument("--minutes", type=float, default=40.0, help="simulated log length (default 40 min: ~20 MB)")
+    ap.add_argument("--minutes", type=float, default=42.0, help="simulated log length (default 42 min: ~20.7 MB)")
     ap.add_argument("--keep", metavar="DIR", help="keep the log and the report in DIR")
     ap.add_argument("--no-figures", action="store_true")
     args = ap.parse_args(argv)
