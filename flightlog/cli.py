@@ -74,11 +74,17 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         print(f"flightlog: error: {exc}", file=sys.stderr)
         return EXIT_FAILURE
+    except BrokenPipeError:
+        return EXIT_OK
+    except OSError as exc:  # an output (or input) path the system refuses: name it, no traceback
+        if debug:
+            traceback.print_exc()
+        where = exc.filename if exc.filename is not None else "flightlog"
+        print(f"flightlog: error: {where}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_FAILURE
     except KeyboardInterrupt:
         print("flightlog: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        return EXIT_OK
     except Exception as exc:  # the one place that turns an unexpected failure into one line
         if debug:
             traceback.print_exc()

@@ -131,3 +131,19 @@ def test_export_file_names_cannot_escape(tmp_path):
 
     assert safe_file_stem("../../etc/passwd") == "______etc_passwd"
     assert "/" not in safe_file_stem("a/b") and safe_file_stem("") == "_"
+
+
+@pytest.mark.parametrize("argv", [
+    ["report", "{log}", "-o", "{bad}/x.html", "--quiet"],
+    ["export", "{log}", "--format", "csv", "-o", "{bad}"],
+    ["metrics", "{log}", "--json", "-o", "{bad}/m.json"],
+])
+def test_unwritable_output_is_one_line_exit_1(argv, tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    bad = blocker / "sub"  # a path under a regular file cannot be created
+    argv = [a.format(log=REPO / "sample_logs" / "sample_copter.bin", bad=bad) for a in argv]
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("flightlog: error: ") and "a_file" in err
+    assert "\n" not in err and "Traceback" not in err and "internal error" not in err
