@@ -10,6 +10,8 @@ import math
 import sys
 from pathlib import Path
 
+from flightlog.commands.replay import format_windows
+
 AXES = ("x", "y", "z", "alt", "roll", "pitch", "yaw")
 
 
@@ -24,8 +26,9 @@ def replay_markdown(doc: dict, *, title: str, command: str) -> str:
     runs = doc["runs"]
     lines = [f"# {title}", "", f"Produced with `{command}`.", "",
              f"Log: `{Path(doc['log']['path']).name}` ({doc['log'].get('firmware') or 'unknown firmware'}), "
-             f"replay mode **{doc['mode']}** (asked: {doc['requested_mode']}), window "
-             f"{doc['window_s'][0]:.1f}-{doc['window_s'][1]:.1f} s since boot. Simulated vehicle: "
+             f"replay mode **{doc['mode']}** (asked: {doc['requested_mode']}), "
+             f"{format_windows(doc.get('windows_s') or [doc['window_s']])} s since boot "
+             "(each flight simulated on its own). Simulated vehicle: "
              f"{doc['vehicle']['name']} ({doc['vehicle']['frame']}, {doc['vehicle']['mass_kg']:g} kg).", "",
              "Each cell: mean |error| / standard deviation / error as % of the mean |actual| (paper Tables I-III), "
              "for the recorded flight and for each controller driven by the same setpoints.", ""]

@@ -1,5 +1,6 @@
 """``flightlog replay LOG``: the log's setpoints through the simulated plant with each controller.
 
+Each recorded flight is simulated on its own (one window per flight, fresh controller state).
 Prints, per run (the recorded flight, then one per controller), the tracking tables over the
 recorded log's flights and phases, and for simulated runs the fidelity (RMSE of the simulated
 against the recorded actual). ``--json`` writes the ``flightlog.replay/1`` document.
@@ -40,6 +41,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
+def format_windows(windows_s) -> str:
+    """``window 12.0-80.5`` or ``windows 12.0-80.5, 200.0-260.1`` (seconds since boot, no unit)."""
+    spans = ", ".join(f"{lo:.1f}-{hi:.1f}" for lo, hi in windows_s)
+    return ("window " if len(windows_s) == 1 else "windows ") + spans
+
+
 def format_replay(result) -> str:
     """The terminal report: one block of tables per run."""
     from evaluation.tables import flight_tables
@@ -47,7 +54,7 @@ def format_replay(result) -> str:
     lines = [f"{result.log.source.path}: replay in {result.mode} mode"
              + (f" (asked for {result.requested_mode})" if result.mode != result.requested_mode else ""),
              f"vehicle: {result.vehicle.name}, {result.vehicle.frame}, {result.vehicle.mass_kg:g} kg; "
-             f"window {result.reference.start_s:.1f}-{result.reference.end_s:.1f} s since boot",
+             f"{format_windows(result.windows_s)} s since boot",
              "disturbances: " + (", ".join(m.get("kind", "?") for m in result.disturbances["members"])
                                  + f" (seed {result.seed})" if result.disturbances
                                  else "none (the simulated runs fly in still air; see --disturbance)")]

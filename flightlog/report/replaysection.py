@@ -50,7 +50,7 @@ def section(inputs, doc_flights: list[dict], figures: bool) -> dict:
                    + (", ".join(str(m.get("kind", "?")) for m in doc["disturbances"].get("members", []))
                       + f" (seed {doc.get('seed')})" if doc.get("disturbances")
                       else "none (still air: pass --disturbance to add chimney flow, wind, random torques)")
-                   + ".")
+                   + "." + _windows_sentence(doc.get("windows_s") or []))
     out["remarks"] = [str(i.get("message", "")) for i in doc.get("issues", []) if i.get("kind") == "replay"]
     # fidelity: RMSE of simulated vs recorded actual, per run and axis
     fid_axes: list[str] = []
@@ -97,6 +97,16 @@ def section(inputs, doc_flights: list[dict], figures: bool) -> dict:
     if not out["fidelity"] and not out["comparisons"]:
         out["notes"].append("the replay document holds no metrics to compare.")
     return out
+
+
+def _windows_sentence(windows_s: list) -> str:
+    """A sentence naming the simulated windows (s since boot), "" when there are none."""
+    from flightlog.commands.replay import format_windows
+
+    if not windows_s:
+        return ""
+    return (" Each flight was simulated on its own from the recorded state, with fresh controller state "
+            f"({format_windows(windows_s)} s since boot); ground time between flights is not simulated.")
 
 
 def _index(flight: dict | None) -> dict[tuple[str, str], dict]:
