@@ -26,8 +26,9 @@ from dataclasses import dataclass
 from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
+from numba import njit
 
-from replay.plant import S_SIZE
+from replay.plant import S_ROLL, S_SIZE, S_VD, S_VE, S_VN
 from replay.vehicle import VehicleParams
 
 # measurement
@@ -136,3 +137,17 @@ def measurement_from_state(state: np.ndarray, accel_ned_mps2=(0.0, 0.0, 0.0)) ->
     meas[:S_SIZE] = state
     meas[M_ACC:M_ACC + 3] = accel_ned_mps2
     return meas
+
+
+@njit(cache=True)
+def idle_output(meas, out):
+    """The output of a controller whose vehicle is disarmed or idle: no thrust or torque, and
+    the setpoints (attitude, velocity targets) pinned to the measured state so nothing winds up."""
+    for i in range(out.shape[0]):
+        out[i] = 0.0
+    out[O_ROLL_D] = meas[S_ROLL]
+    out[O_PITCH_D] = meas[S_ROLL + 1]
+    out[O_YAW_D] = meas[S_ROLL + 2]
+    out[O_VN_T] = meas[S_VN]
+    out[O_VE_T] = meas[S_VE]
+    out[O_VD_T] = meas[S_VD]

@@ -29,7 +29,7 @@ from replay.controllers.base import (
     KERNEL_CASCADE_PID, M_ACC, MEM_SIZE, MODE_ALTITUDE, MODE_IDLE, MODE_POSITION, O_AD_T, O_AE_T,
     O_AN_T, O_OUT_ROLL, O_PITCH_D, O_RATE_P_D, O_ROLL_D, O_SIZE, O_TAU_X, O_TAU_Z, O_THROTTLE,
     O_THRUST, O_VD_T, O_VE_T, O_VN_T, O_YAW_D, R_AD, R_AN, R_MODE, R_PD, R_PN, R_PITCH, R_ROLL,
-    R_THROTTLE, R_VD, R_VN, R_YAW, ControlOutput, torque_per_unit_output,
+    R_THROTTLE, R_VD, R_VN, R_YAW, ControlOutput, idle_output, torque_per_unit_output,
 )
 from replay.plant import S_PD, S_PN, S_ROLL, S_ROLL_RATE, S_VD, S_VN
 from replay.vehicle import GRAVITY_MPS2, VehicleParams
@@ -245,12 +245,7 @@ def cascade_step(g, mem, meas, ref, dt, out):
     psi = meas[S_ROLL + 2]
     if mode == MODE_IDLE:
         cascade_reset(mem)
-        out[O_ROLL_D] = phi
-        out[O_PITCH_D] = theta
-        out[O_YAW_D] = psi
-        out[O_VN_T] = meas[S_VN]
-        out[O_VE_T] = meas[S_VN + 1]
-        out[O_VD_T] = meas[S_VD]
+        idle_output(meas, out)
         return
     grav = g[K_G]
     first = mem[_INIT] == 0.0

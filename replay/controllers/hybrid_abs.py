@@ -30,12 +30,12 @@ from numba import njit
 
 from replay.controllers.base import (
     KERNEL_HYBRID_ABS, MEM_SIZE, MODE_ALTITUDE, MODE_IDLE, MODE_POSITION,
-    O_AD_T, O_AE_T, O_AN_T, O_DHAT, O_OUT_ROLL, O_PITCH_D, O_RATE_P_D,
+    O_AD_T, O_AE_T, O_AN_T, O_DHAT, O_OUT_ROLL, O_RATE_P_D,
     O_RATE_Q_D, O_RATE_R_D, O_ROLL_D, O_SIZE, O_TAU_X, O_TAU_Z, O_THROTTLE, O_THRUST,
-    O_VD_T, O_VE_T, O_VN_T, O_YAW_D, R_AN, R_MODE, R_PITCH, R_PN, R_ROLL,
-    R_THROTTLE, R_VD, R_VE, R_VN, R_YAW, ControlOutput, torque_per_unit_output,
+    O_VD_T, O_VE_T, O_VN_T, R_AN, R_MODE, R_PITCH, R_PN, R_ROLL,
+    R_THROTTLE, R_VD, R_VE, R_VN, R_YAW, ControlOutput, idle_output, torque_per_unit_output,
 )
-from replay.plant import S_PN, S_ROLL, S_ROLL_RATE, S_VD, S_VE, S_VN, S_W0
+from replay.plant import S_PN, S_ROLL, S_ROLL_RATE, S_VN, S_W0
 from replay.vehicle import GRAVITY_MPS2, MAX_MOTORS, VehicleParams
 
 # gains layout
@@ -125,18 +125,12 @@ def hybrid_step(g, mem, meas, ref, dt, out):
     for i in range(out.shape[0]):
         out[i] = 0.0
     mode = int(ref[R_MODE])
-    phi = meas[S_ROLL]
-    theta = meas[S_ROLL + 1]
-    psi = meas[S_ROLL + 2]
     if mode == MODE_IDLE:
         hybrid_reset(mem)
-        out[O_ROLL_D] = phi
-        out[O_PITCH_D] = theta
-        out[O_YAW_D] = psi
-        out[O_VN_T] = meas[S_VN]
-        out[O_VE_T] = meas[S_VE]
-        out[O_VD_T] = meas[S_VD]
+        idle_output(meas, out)
         return
+    phi = meas[S_ROLL]
+    theta = meas[S_ROLL + 1]
     mass = g[G_MASS]
     grav = g[G_G]
     t_max = g[G_TMAX]
