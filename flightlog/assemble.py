@@ -205,15 +205,17 @@ def _vehicle_dataflash(frames: Mapping[str, pd.DataFrame], firmware: Firmware | 
 
 
 def _params(frame: pd.DataFrame, name_col: str, value_col: str) -> tuple[dict[str, float], list[ParamChange]]:
-    name_series = frame[name_col]
-    valid = (name_series.notna() & (name_series.astype(object) != "")).to_numpy(dtype=bool)
-    names = name_series.astype(object).to_numpy()
-    values = frame[value_col].to_numpy(dtype=np.float64)
-    times = _times(frame)
-    names, values, times = names[valid], values[valid], times[valid]
-    if names.size == 0:
+    all_codes, uniques = pd.factorize(frame[name_col])  # on the column's own (arrow) storage
+    distinct = np.asarray(uniques.astype(object), dtype=object)
+    valid = all_codes >= 0
+    for empty in np.flatnonzero(distinct == "").tolist():
+        valid &= all_codes != empty
+    codes = all_codes[valid]
+    values = frame[value_col].to_numpy(dtype=np.float64)[valid]
+    times = _times(frame)[valid]
+    if codes.size == 0:
         return {}, []
-    codes, uniques = pd.factorize(names)
+    names = distinct[codes]
     order = np.argsort(codes, kind="stable")  # by name, file order inside
     c, v = codes[order], values[order]
     first = np.r_[True, c[1:] != c[:-1]]
@@ -227,11 +229,12 @@ def _params(frame: pd.DataFrame, name_col: str, value_col: str) -> tuple[dict[st
     is_first = np.zeros(len(order), dtype=bool)
     is_first[order] = first
     idx = np.flatnonzero(keep)
-    changes = [ParamChange(time_s=float(times[i]), name=str(names[i]),
-                           old=None if is_first[i] else float(old[i]), new=float(values[i]))
-               for i in idx]
+    old_or_none = np.where(is_first[idx], None, old[idx].astype(object))
+    changes = [ParamChange(time_s=t, name=str(n), old=o, new=x)
+               for t, n, o, x in zip(times[idx].tolist(), names[idx].tolist(), old_or_none.tolist(),
+                                     values[idx].tolist())]
     last = np.r_[c[1:] != c[:-1], True]
-    params = {str(uniques[code]): float(val) for code, val in zip(c[last], v[last])}
+    params = dict(zip(map(str, distinct[c[last]].tolist()), v[last].tolist()))
     return params, changes
 
 

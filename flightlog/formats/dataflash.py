@@ -25,7 +25,7 @@ import pandas as pd
 
 from flightlog.errors import UnreadableLogError
 from flightlog.formats import df_meta
-from flightlog.formats.df_decode import RecordPlan, column_labels, columns_from_rows, plan_record
+from flightlog.formats.df_decode import Columns, RecordPlan, columns_from_rows, plan_record
 from flightlog.formats.df_issues import span_issue, truncated_issue
 from flightlog.formats.df_meta import FMT_DEFINITION, Definition
 from flightlog.formats.df_walk import (
@@ -185,7 +185,13 @@ def _add_walk_segments(buf, rec_off, rec_type, segments, issues) -> None:
     """FMT records met by the walk redefine their type from that offset on."""
     fmt_offsets = rec_off[rec_type == FMT_TYPE]
     reported: set[tuple] = set()
-    for off, d in zip(fmt_offsets.tolist(), df_meta.parse_fmt_records(buf, fmt_offsets)):
+    definitions, codes = df_meta.distinct_fmt_records(buf, fmt_offsets)
+    last_code: dict[int, int] = {}
+    for off, code in zip(fmt_offsets.tolist(), codes.tolist()):
+        d = definitions[code]
+        if last_code.get(d.type_id) == code:
+            continue  # the very bytes of its type's previous FMT: nothing new
+        last_code[d.type_id] = code
         if d.problem and (d.type_id, d.name, d.format, d.length) not in reported:
             reported.add((d.type_id, d.name, d.format, d.length))
             issues.append(ParseIssue(ISSUE_BAD_FORMAT, off, FMT_LENGTH,
@@ -255,19 +261,20 @@ def _group_records(rec_off, rec_type, segments) -> tuple[dict[str, list[tuple[De
 _NUMERIC_CHARS = frozenset("BbMHhIiQqfdgcCeEL")
 
 
-def _time_column(d: Definition, cols: dict[str, np.ndarray]) -> tuple[str, float] | None:
+def _time_column(plan: RecordPlan, cols: Columns) -> tuple[str, float] | None:
     """(label, divisor to seconds) of a record's own time column (None: the record has none).
 
     TimeUS in microseconds; TimeMS in milliseconds; TimeMS-era GPS: TimeMS is GPS week time, T
     is boot time in milliseconds.
     """
+    d = plan.definition
     if "TimeUS" in cols:
         label, div = "TimeUS", 1e6
     elif _GPS_NAME.fullmatch(d.name):
         label, div = "T", 1e3
     else:
         label, div = "TimeMS", 1e3
-    if label not in cols or d.format[dict(column_labels(d)[0])[label]] not in _NUMERIC_CHARS:
+    if label not in cols or d.format[dict(plan.pairs)[label]] not in _NUMERIC_CHARS:
         return None
     return label, div
 
@@ -280,9 +287,31 @@ def _time_columns(d: Definition) -> set[str]:
     return {"TimeMS"}
 
 
+@dataclass(frozen=True)
+class _Group:
+    """One (message name, definition) group to decode: its records, plan and place in the buffer."""
+
+    name: str
+    definition: Definition
+    idx: np.ndarray
+    plan: RecordPlan
+    full: bool
+    start: int
+
+
 def _decode(buf, rec_off, rec_type, type_counts, groups, wanted, issues):
-    # plan: every (name, definition) group gets a row-major run of its records in one buffer
-    plans: list[tuple[str, Definition, np.ndarray, RecordPlan, bool, int]] = []
+    """Frames (one per message name) and formats of the grouped records."""
+    plans, total = _plan_groups(groups, wanted)
+    data, rec_group = _copy_rows(buf, rec_off, rec_type, type_counts, plans, total)
+    decoded = _decode_groups(data, plans, rec_group, issues)
+    frames = {msg_name: _frame_of(msg_name, parts, issues) for msg_name, parts in decoded.items()}
+    return frames, _formats(groups, rec_off)
+
+
+def _plan_groups(groups, wanted) -> tuple[list[_Group], int]:
+    """Every wanted (name, definition) group gets a row-major run of its records in one buffer;
+    and that buffer's size."""
+    plans: list[_Group] = []
     base = 0
     for msg_name, parts in groups.items():
         full = wanted is None or msg_name in wanted
@@ -290,51 +319,58 @@ def _decode(buf, rec_off, rec_type, type_counts, groups, wanted, issues):
             plan = plan_record(d, None if full else _time_columns(d))
             if not plan.pairs and not full:
                 continue
-            plans.append((msg_name, d, idx, plan, full, base))
+            plans.append(_Group(msg_name, d, idx, plan, full, base))
             base += plan.size * len(idx)
             base += -base % ALIGN
-    data, rec_group = _copy_rows(buf, rec_off, rec_type, type_counts, plans, base)
-    counts = np.array([len(p[2]) for p in plans], dtype=np.int64)
+    return plans, base
+
+
+def _decode_groups(data, plans: list[_Group], rec_group, issues) -> dict[str, list[tuple[np.ndarray, Columns]]]:
+    """Columns of every full group (with ``time_s``; every planned record's time in one array)."""
+    counts = np.array([len(p.idx) for p in plans], dtype=np.int64)
     time_base = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
-    times = np.empty(int(counts.sum()), dtype=np.float64)  # every planned record's time_s
+    times = np.empty(int(counts.sum()), dtype=np.float64)
     has_time = np.zeros(len(plans), dtype=np.bool_)
-    decoded: dict[str, list[tuple[Definition, np.ndarray, dict[str, np.ndarray]]]] = {}
-    for g, (msg_name, d, idx, plan, full, start) in enumerate(plans):
-        cols = columns_from_rows(data, plan, start, len(idx))
-        t = times[time_base[g]:time_base[g] + len(idx)]
-        own = _time_column(d, cols)
+    decoded: dict[str, list[tuple[np.ndarray, Columns]]] = {}
+    for g, group in enumerate(plans):
+        d, n = group.definition, len(group.idx)
+        cols = columns_from_rows(data, group.plan, group.start, n)
+        t = times[time_base[g]:time_base[g] + n]
+        own = _time_column(group.plan, cols)
         if own is not None:
             np.divide(cols[own[0]], own[1], out=t, dtype=np.float64)
             has_time[g] = True
-        if full:
-            cols["time_s"] = t
-            decoded.setdefault(msg_name, []).append((d, idx, cols))
-            for note in column_labels(d)[1]:
+        if group.full:
+            cols.set("time_s", t)
+            decoded.setdefault(group.name, []).append((group.idx, cols))
+            for note in group.plan.notes:
                 issues.append(ParseIssue(ISSUE_NOTE, None, 0, f"{d.name} (type {d.type_id}): {note}"))
     if not inherit_time(rec_group, has_time, time_base, times):
         issues.append(ParseIssue(ISSUE_TIME, None, 0,
                                  "no record has a TimeUS / TimeMS (or GPS T) column: time_s is NaN"))
-    frames: dict[str, pd.DataFrame] = {}
+    return decoded
+
+
+def _frame_of(msg_name: str, parts: list[tuple[np.ndarray, Columns]], issues) -> pd.DataFrame:
+    """One message's frame; the union of its definitions' columns, in file order, if several."""
+    if len(parts) == 1:
+        return parts[0][1].frame()
+    issues.append(ParseIssue(ISSUE_NOTE, None, 0,
+                             f"{msg_name} is defined {len(parts)} different ways in this log; "
+                             f"its frame holds the union of their columns"))
+    position = np.concatenate([idx for idx, _ in parts])
+    frame = pd.concat([cols.frame() for _, cols in parts], ignore_index=True)
+    frame = frame.iloc[np.argsort(position, kind="stable")].reset_index(drop=True)
+    return frame[[c for c in frame.columns if c != "time_s"] + ["time_s"]]
+
+
+def _formats(groups, rec_off) -> dict[str, MessageFormat]:
+    """Each message's format: its definition that covers the last record."""
     formats: dict[str, MessageFormat] = {}
-    for msg_name, parts in decoded.items():
-        pieces = []
-        for d, idx, cols in parts:
-            pieces.append((idx, pd.DataFrame(cols, copy=False)))
-        if len(pieces) == 1:
-            frame = pieces[0][1]
-        else:
-            issues.append(ParseIssue(ISSUE_NOTE, None, 0,
-                                     f"{msg_name} is defined {len(pieces)} different ways in this log; "
-                                     f"its frame holds the union of their columns"))
-            position = np.concatenate([p[0] for p in pieces])
-            frame = pd.concat([p[1] for p in pieces], ignore_index=True)
-            frame = frame.iloc[np.argsort(position, kind="stable")].reset_index(drop=True)
-            frame = frame[[c for c in frame.columns if c != "time_s"] + ["time_s"]]
-        frames[msg_name] = frame
     for msg_name, parts in groups.items():
         last = max(parts, key=lambda p: int(rec_off[p[1][-1]]))[0]
         formats[msg_name] = MessageFormat(last.name, last.type_id, last.format, tuple(last.columns), last.length)
-    return frames, formats
+    return formats
 
 
 #: each group's run starts at a multiple of this many bytes
@@ -347,19 +383,19 @@ def _copy_rows(buf, rec_off, rec_type, type_counts, plans, total):
     # by type id where a type is one planned group (the rule); record by record where it is not
     per_type: dict[int, list[int]] = {}
     for g, p in enumerate(plans):
-        per_type.setdefault(p[1].type_id, []).append(g)
+        per_type.setdefault(p.definition.type_id, []).append(g)
     type_group = np.full(256, -1, dtype=np.int32)
     for type_id, gs in per_type.items():
-        if len(gs) == 1 and len(plans[gs[0]][2]) == type_counts[type_id]:
+        if len(gs) == 1 and len(plans[gs[0]].idx) == type_counts[type_id]:
             type_group[type_id] = gs[0]
     rec_group = type_group[rec_type]
     for type_id, gs in per_type.items():
         if type_group[type_id] < 0:
             for g in gs:
-                rec_group[plans[g][2]] = g
-    src = np.array([p[3].src for p in plans], dtype=np.int64)
-    size = np.array([p[3].size for p in plans], dtype=np.int64)
-    start = np.array([p[5] for p in plans], dtype=np.int64)
+                rec_group[plans[g].idx] = g
+    src = np.array([p.plan.src for p in plans], dtype=np.int64)
+    size = np.array([p.plan.size for p in plans], dtype=np.int64)
+    start = np.array([p.start for p in plans], dtype=np.int64)
     return copy_records(buf, rec_off, rec_group, src, size, start, total), rec_group
 
 

@@ -5,11 +5,16 @@ int8), ``f``/``g`` as stored (float32 / float16 values are exact in float32), ``
 scaled characters ``c C e E L`` as ``raw / (1 / scale)`` in float64, strings decoded UTF-8
 (falling back to ISO-8859-1) and *then* cut at the first NUL, ``FILE``'s ``Z`` column as the raw
 64 bytes, ``a`` as an int16 array of 32 per row.
+
+Columns come out as pandas blocks (:class:`Columns`): back-to-back fields of one storage dtype
+form one 2-D block (a strided view of the copied rows, or one float64 array when scaled), so a
+frame is built from a few ready blocks instead of column by column.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -24,6 +29,15 @@ from flightlog.formats.df_walk import distinct_rows
 from flightlog.formats.dfformat import SCALE, STORAGE, STRING_CHARS
 
 _STR_DTYPE = pd.StringDtype("pyarrow", na_value=np.nan) if _pa is not None else None
+
+try:  # pandas >= 3: a DataFrame from ready blocks, without per-column checks
+    from pandas.api.internals import create_dataframe_from_blocks as _create_from_blocks
+except ImportError:  # pragma: no cover - older pandas builds frames from a dict
+    _create_from_blocks = None
+if _pa is None:  # pragma: no cover - object columns of str: let pandas infer their dtype
+    _create_from_blocks = None
+#: dtype pandas gives an Index of column labels (str with pandas >= 3, else object)
+_LABEL_DTYPE = pd.Index(["TimeUS"]).dtype
 
 
 def field_layout(fmt: str) -> tuple[np.ndarray, np.ndarray]:
@@ -103,69 +117,172 @@ def _int16_arrays(values: np.ndarray) -> np.ndarray:
     return out
 
 
+#: what a run of fields turns into (see :class:`Run`)
+PLAIN, SCALED, STRING, RAW, ARRAY = "plain", "scaled", "string", "raw", "array"
+
+
+class Run(NamedTuple):
+    """Consecutive fields of a record that become one pandas block.
+
+    ``PLAIN`` and ``SCALED`` runs are back-to-back fields of one storage dtype (and scale):
+    their rows are viewed as a 2-D array at once. Every other kind is a single field. ``at``
+    and ``width`` locate the run's bytes in a row.
+    """
+
+    kind: str
+    labels: tuple[str, ...]
+    at: int
+    width: int
+    dtype: np.dtype
+    scale: float | None
+
+
 @dataclass(frozen=True)
 class RecordPlan:
     """Which payload bytes of one definition's records are copied, and how they read as columns.
 
-    Every record contributes the ``size`` payload bytes from ``src`` as one row; ``row_dtype``
-    (itemsize ``size``, field ``f<k>`` for format field ``k``) views those rows, and ``pairs``
-    (label, field index) name the columns.
+    Every record contributes the ``size`` payload bytes from ``src`` as one row; ``runs`` say
+    where in a row the columns are and how they are valued, ``pairs`` (label, field index) name
+    them in record order, ``notes`` are :func:`column_labels`' notes.
     """
 
     definition: Definition
     pairs: tuple[tuple[str, int], ...]
     src: int
     size: int
-    row_dtype: np.dtype
+    runs: tuple[Run, ...]
+    notes: tuple[str, ...] = ()
+
+    @property
+    def scaled_columns(self) -> int:
+        """How many float64 columns the scaled runs make."""
+        return sum(len(run.labels) for run in self.runs if run.kind == SCALED)
+
+
+def _group_runs(definition: Definition, pairs, field_off, src: int) -> tuple[Run, ...]:
+    """Cut ``pairs`` into :class:`Run` s (offsets relative to ``src``)."""
+    fmt = definition.format
+    runs: list[Run] = []
+    for label, k in pairs:
+        char = fmt[k]
+        kind, dtype, scale, at = _kind(definition, char), STORAGE[char], SCALE.get(char), int(field_off[k]) - src
+        if runs and kind in (PLAIN, SCALED):
+            last = runs[-1]
+            if last.kind == kind and last.dtype == dtype and last.scale == scale and last.at + last.width == at:
+                runs[-1] = last._replace(labels=last.labels + (label,), width=last.width + dtype.itemsize)
+                continue
+        runs.append(Run(kind, (label,), at, dtype.itemsize, dtype, scale))
+    return tuple(runs)
 
 
 def plan_record(definition: Definition, only: set[str] | None = None) -> RecordPlan:
     """All fields of ``definition`` (the whole payload), or just the labels in ``only``."""
-    pairs, _ = column_labels(definition)
-    fmt = definition.format
-    field_off, field_size = field_layout(fmt)
+    pairs, notes = column_labels(definition)
+    field_off, field_size = field_layout(definition.format)
     if only is None:
         src, size = 0, int(field_size.sum())
     else:
         pairs = [p for p in pairs if p[0] in only]
         if not pairs:
-            return RecordPlan(definition, (), 0, 0, np.dtype([]))
+            return RecordPlan(definition, (), 0, 0, (), tuple(notes))
         src = int(min(field_off[k] for _, k in pairs))
         size = int(max(field_off[k] + field_size[k] for _, k in pairs)) - src
-    row_dtype = np.dtype({"names": [f"f{k}" for _, k in pairs],
-                          "formats": [STORAGE[fmt[k]] for _, k in pairs],
-                          "offsets": [int(field_off[k]) - src for _, k in pairs],
-                          "itemsize": size})
-    return RecordPlan(definition, tuple(pairs), src, size, row_dtype)
+    return RecordPlan(definition, tuple(pairs), src, size, _group_runs(definition, pairs, field_off, src),
+                      tuple(notes))
 
 
-def columns_from_rows(data: np.ndarray, plan: RecordPlan, base: int, n: int) -> dict[str, np.ndarray]:
-    """Column arrays (label -> array) of ``n`` rows copied to ``data[base:]`` by ``plan``.
+def _kind(definition: Definition, char: str) -> str:
+    """What the field of format character ``char`` becomes (:data:`PLAIN` ... :data:`ARRAY`)."""
+    if char in STRING_CHARS:
+        return RAW if char == "Z" and definition.name == "FILE" else STRING
+    if char == "a":
+        return ARRAY
+    return SCALED if char in SCALE else PLAIN
 
-    Unscaled numbers are strided views of the rows (no copy); scaled ones become float64,
-    strings are decoded.
+
+class Columns:
+    """Decoded columns of ``n`` rows, held as the blocks of their DataFrame.
+
+    A block is a 2-D ``(columns, rows)`` numpy array (views of the copied rows where no value
+    changes) or a 1-D pandas extension array (one column), with the positions it fills.
     """
-    definition = plan.definition
-    fmt = definition.format
-    columns: dict[str, np.ndarray] = {}
-    if not plan.pairs:
-        return columns
-    raw_rows = data[base:base + n * plan.size].reshape(n, plan.size)
-    rows = raw_rows.view(plan.row_dtype)[:, 0]
-    for label, k in plan.pairs:
-        char = fmt[k]
-        field = rows[f"f{k}"]
-        if char in STRING_CHARS:
-            if char == "Z" and definition.name == "FILE":
-                columns[label] = _raw_bytes(field)
-            else:
-                at = plan.row_dtype.fields[f"f{k}"][1]
-                columns[label] = _decode_strings(field, raw_rows[:, at:at + field.dtype.itemsize])
-        elif char == "a":
-            columns[label] = _int16_arrays(field)
-        elif char in SCALE:
-            # one pass: cast to float64, then divide (exactly pymavlink's value / (1 / scale))
-            columns[label] = np.divide(field, 1 / SCALE[char], dtype=np.float64)
+
+    def __init__(self, n: int):
+        self.n = n
+        self.labels: list[str] = []
+        self.blocks: list[tuple[object, np.ndarray]] = []
+        self._where: dict[str, tuple[int, int]] = {}
+        self._replaced: dict[str, np.ndarray] = {}
+
+    def __contains__(self, label: str) -> bool:
+        return label in self._where
+
+    def add(self, labels, values) -> None:
+        """Append ``values`` (2-D numpy array with one row per label, or a 1-D array for one)."""
+        if isinstance(values, np.ndarray) and values.ndim == 1:
+            values = values.reshape(1, -1)
+        start = len(self.labels)
+        for i, label in enumerate(labels):
+            self._where[label] = (len(self.blocks), i)
+        self.labels.extend(labels)
+        self.blocks.append((values, np.arange(start, start + len(labels))))
+
+    def set(self, label: str, values: np.ndarray) -> None:
+        """As ``dict[label] = values``: a new last column, or new values for an existing one."""
+        if label in self._where:
+            self._replaced[label] = values
         else:
-            columns[label] = field
+            self.add((label,), values)
+
+    def __getitem__(self, label: str):
+        if label in self._replaced:
+            return self._replaced[label]
+        b, i = self._where[label]
+        values = self.blocks[b][0]
+        return values[i] if isinstance(values, np.ndarray) else values
+
+    def frame(self) -> pd.DataFrame:
+        """The DataFrame of these columns (no copy), built from the blocks directly."""
+        if _create_from_blocks is None or self._replaced:
+            return pd.DataFrame({label: self[label] for label in self.labels}, copy=False)
+        labels = pd.Index(self.labels, dtype=_LABEL_DTYPE)
+        return _create_from_blocks(self.blocks, pd.RangeIndex(self.n), labels)
+
+
+def _run_values(raw_rows: np.ndarray, run: Run, scaled: np.ndarray):
+    """The block of one run: ``raw_rows`` is the ``(n, size)`` uint8 array of the rows;
+    ``scaled`` the float64 ``(columns, n)`` output of a scaled run."""
+    raw = raw_rows[:, run.at:run.at + run.width]
+    if run.kind == STRING:
+        return _decode_strings(raw.view(run.dtype)[:, 0], raw)
+    if run.kind == RAW:
+        return _raw_bytes(raw.view(run.dtype)[:, 0]).reshape(1, -1)
+    if run.kind == ARRAY:
+        return _int16_arrays(raw.view(run.dtype.base)).reshape(1, -1)  # int16, 32 per row
+    values = raw.view(run.dtype).T  # (columns, rows), strided
+    if run.kind == PLAIN:
+        return values
+    # one pass: cast to float64, then divide (exactly pymavlink's value / (1 / scale))
+    return np.divide(values, 1 / run.scale, out=scaled, dtype=np.float64)
+
+
+def columns_from_rows(data: np.ndarray, plan: RecordPlan, base: int, n: int) -> Columns:
+    """The columns of ``n`` rows copied to ``data[base:]`` by ``plan``.
+
+    Unscaled numbers are strided views of the rows (no copy); scaled ones become float64 (one
+    allocation for all of them), strings are decoded.
+    """
+    columns = Columns(n)
+    if not plan.runs:
+        return columns
+    # not one buffer for every group's scaled values: a fresh large buffer per read costs
+    # thousands of page faults, while the group-sized ones are recycled by malloc
+    scaled = np.empty(plan.scaled_columns * n, dtype=np.float64)
+    raw_rows = data[base:base + n * plan.size].reshape(n, plan.size)
+    used = 0
+    for run in plan.runs:
+        m = len(run.labels) if run.kind == SCALED else 0
+        out = scaled[used * n:(used + m) * n].reshape(m, n)
+        used += m
+        columns.add(run.labels, _run_values(raw_rows, run, out))
     return columns

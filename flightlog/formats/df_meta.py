@@ -12,8 +12,8 @@ import numpy as np
 
 from flightlog.formats.dfformat import FMT_COLUMNS, FMT_FORMAT, FMT_LENGTH, FMT_TYPE, STORAGE
 
-#: record dtype of an FMT payload
-FMT_PAYLOAD = np.dtype({"names": list(FMT_COLUMNS), "formats": ["u1", "u1", "V4", "V16", "V64"]})
+#: record dtype of an FMT payload (``tolist`` reads the text fields as bytes without trailing NULs)
+FMT_PAYLOAD = np.dtype({"names": list(FMT_COLUMNS), "formats": ["u1", "u1", "S4", "S16", "S64"]})
 
 
 def null_term(raw: bytes) -> str:
@@ -71,23 +71,31 @@ def definition_problem(type_id: int, length: int, fmt: str) -> str:
 
 def parse_fmt_records(buf: np.ndarray, offsets: np.ndarray) -> list[Definition]:
     """The definitions given by the FMT records at ``offsets`` (each a full 89-byte record)."""
+    distinct, codes = distinct_fmt_records(buf, offsets)
+    return [distinct[i] for i in codes.tolist()]
+
+
+def distinct_fmt_records(buf: np.ndarray, offsets: np.ndarray) -> tuple[list[Definition], np.ndarray]:
+    """The definitions of the distinct FMT payloads at ``offsets``, and which one each record has.
+
+    Logs repeat identical FMT records (one set per log start): each distinct one is decoded
+    once. Returns ``(definitions, codes)``: record ``i`` defines ``definitions[codes[i]]``.
+    """
     if len(offsets) == 0:
-        return []
+        return [], np.zeros(0, dtype=np.intp)
     idx = offsets[:, None] + np.arange(3, FMT_LENGTH)[None, :]
     payloads = np.ascontiguousarray(buf[idx])
-    # logs repeat identical FMT records (one set per log start): decode each distinct one once
     distinct, inverse = np.unique(payloads.view(f"V{FMT_LENGTH - 3}").ravel(), return_inverse=True)
     rows = distinct.view(np.uint8).reshape(len(distinct), FMT_LENGTH - 3).view(FMT_PAYLOAD).ravel()
     parsed: list[Definition] = []
-    for row in rows:
-        type_id = int(row["Type"])
-        length = int(row["Length"])
-        name = null_term(row["Name"].tobytes())
-        fmt = null_term(row["Format"].tobytes())
-        labels = null_term(row["Columns"].tobytes()).split(",")
+    # field by field as lists (bytes fields lose trailing NULs, which null_term cuts anyway)
+    for type_id, length, raw_name, raw_fmt, raw_labels in zip(*(rows[f].tolist() for f in FMT_COLUMNS)):
+        fmt = null_term(raw_fmt)
+        labels = null_term(raw_labels).split(",")
         columns = () if labels == [""] else tuple(labels)
-        parsed.append(Definition(type_id, name, fmt, columns, length, definition_problem(type_id, length, fmt)))
-    return [parsed[i] for i in inverse.reshape(-1).tolist()]
+        parsed.append(Definition(type_id, null_term(raw_name), fmt, columns, length,
+                                 definition_problem(type_id, length, fmt)))
+    return parsed, inverse.reshape(-1)
 
 
 FMT_DEFINITION = Definition(FMT_TYPE, "FMT", FMT_FORMAT, FMT_COLUMNS, FMT_LENGTH)

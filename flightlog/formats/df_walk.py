@@ -211,17 +211,25 @@ def walk_records(buf, initial_lengths, char_sizes=CHAR_SIZES, validate_after_ski
             skip_end[:nskip].copy(), int(end_state), int(end_offset))
 
 
-@njit(cache=True)
 def copy_records(buf, rec_off, rec_group, group_src, group_len, group_base, total):
     """Copy every record's wanted bytes into its group's row-major run, in one pass in file order.
 
     Record ``i`` belongs to group ``g = rec_group[i]`` (< 0: not wanted); its payload bytes
     ``[group_src[g], group_src[g] + group_len[g])`` land as the next row of the run starting at
-    ``group_base[g]``, so a group's run is an ``(n, group_len[g])`` array of rows that a
-    structured dtype turns into (strided) columns. Writes are one sequential stream per group.
-    Unsigned indices let LLVM vectorise the byte loop (about 5x faster than signed ones).
+    ``group_base[g]`` of a ``total``-byte buffer (returned), so a group's run is an
+    ``(n, group_len[g])`` array of rows that a structured dtype turns into (strided) columns.
     """
+    # allocated by numpy, not inside the kernel: numpy asks for huge pages on large buffers,
+    # which spares thousands of page faults on a first read
     out = np.empty(total, dtype=np.uint8)
+    _copy_records(buf, rec_off, rec_group, group_src, group_len, group_base, out)
+    return out
+
+
+@njit(cache=True)
+def _copy_records(buf, rec_off, rec_group, group_src, group_len, group_base, out):
+    """:func:`copy_records` into ``out``. Writes are one sequential stream per group. Unsigned
+    indices let LLVM vectorise the byte loop (about 5x faster than signed ones)."""
     pos = group_base.copy()
     one = np.uintp(1)
     for i in range(rec_off.shape[0]):
@@ -236,7 +244,6 @@ def copy_records(buf, rec_off, rec_group, group_src, group_len, group_base, tota
             out[dst + j] = buf[src + j]
             j += one
         pos[g] = dst + size
-    return out
 
 
 @njit(cache=True)
@@ -327,18 +334,23 @@ def distinct_rows(rows):
     return codes, firsts[:count].copy()
 
 
-@njit(cache=True)
 def order_by_type(rec_type):
     """Stable counting sort of record indices by type id: (order, counts per type id)."""
+    order = np.empty(rec_type.shape[0], dtype=np.int64)  # numpy's allocation: see copy_records
+    return order, _order_by_type(rec_type, order)
+
+
+@njit(cache=True)
+def _order_by_type(rec_type, order):
     counts = np.zeros(256, dtype=np.int64)
     for i in range(rec_type.shape[0]):
         counts[rec_type[i]] += 1
     pos = np.zeros(256, dtype=np.int64)
     for t in range(1, 256):
         pos[t] = pos[t - 1] + counts[t - 1]
-    order = np.empty(rec_type.shape[0], dtype=np.int64)
     for i in range(rec_type.shape[0]):
         t = rec_type[i]
         order[pos[t]] = i
         pos[t] += 1
-    return order, counts
+    return counts
+
