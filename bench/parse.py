@@ -67,22 +67,24 @@ def our_reader():
         return "flightlog.formats.dataflash.read_dataflash (flightlog.assemble missing)", read_dataflash
 
 
-def time_ours(path: Path, repeat: int) -> tuple[str, float, float, float, int]:
-    """(label, warm-up s, best wall s, best CPU s, rows)."""
+def time_ours(path: Path, repeat: int) -> tuple[str, float, float, float, int, float]:
+    """(label, warm-up s, best wall s, best CPU s, rows, median wall s)."""
     label, reader = our_reader()
     t0 = time.perf_counter()
     reader(WARMUP_LOG if WARMUP_LOG.exists() else path)
     cold = time.perf_counter() - t0
     best = best_cpu = float("inf")
     rows = 0
+    walls = []
     for _ in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
         result = reader(path)
-        best = min(best, time.perf_counter() - t0)
+        walls.append(time.perf_counter() - t0)
+        best = min(best, walls[-1])
         best_cpu = min(best_cpu, time.process_time() - c0)
         rows = sum(len(f) for f in result.messages.values())
         del result
-    return label, cold, best, best_cpu, rows
+    return label, cold, best, best_cpu, rows, sorted(walls)[len(walls) // 2]
 
 
 def time_pymavlink(path: Path, access_values: bool) -> tuple[float, float, int]:
@@ -206,12 +208,12 @@ def main(argv=None) -> int:
         size = path.stat().st_size
         mb = size / 1e6
         print(f"file: {path.name} ({mb:.1f} MB = copies of {args.log.name})")
-        label, cold, best, best_cpu, rows = time_ours(path, args.repeat)
+        label, cold, best, best_cpu, rows, median = time_ours(path, args.repeat)
         print(f"ours: {label}")
         print(f"  warm-up: one read of {WARMUP_LOG.name} first ({cold:.3f} s; kernels already loaded by "
               f"building the file)")
         print(f"  best of {args.repeat}: {best:.4f} s wall -> {mb / best:8.1f} MB/s; "
-              f"{best_cpu:.4f} s CPU -> {mb / best_cpu:8.1f} MB/s  ({rows} rows)")
+              f"{best_cpu:.4f} s CPU -> {mb / best_cpu:8.1f} MB/s  ({rows} rows); median {median:.4f} s wall")
         if not args.skip_pymavlink:
             baselines = (("(a) pymavlink DFReader_binary + recv_msg loop (messages unpacked, values not accessed)", False),
                          ("(b) pymavlink DFReader_binary + recv_msg + m.to_dict() (every field's value accessed)", True))
@@ -221,7 +223,7 @@ def main(argv=None) -> int:
                 print(f"  {pm_s:.2f} s wall -> {mb / pm_s:8.2f} MB/s; {pm_cpu:.2f} s CPU -> {mb / pm_cpu:8.2f} MB/s "
                       f"({pm_count} messages)")
                 print(f"  ratio ours vs {title[:3]}: {pm_s / best:.0f}x wall, {pm_cpu / best_cpu:.0f}x CPU time "
-                      f"(CPU time is the fairer figure on a shared machine)")
+                      f"(CPU time is the fairer figure on a shared machine); {pm_s / median:.0f}x against our median")
         peak = tracemalloc_peak(path)
         print(f"memory: tracemalloc peak {peak / 1e6:.1f} MB = {peak / size:.2f} x file size")
         info = fresh_process(path)

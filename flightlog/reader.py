@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import os
 from pathlib import Path
 from typing import Iterable
@@ -57,6 +59,25 @@ def read(
     p = Path(path)
     fmt = detect_format(p)
     wanted = None if messages is None else {str(m) for m in messages}
-    parsed = _parse(p, fmt, wanted)
-    source = SourceInfo(path=str(p), format=fmt, size_bytes=p.stat().st_size)
-    return assemble(parsed, source, messages=wanted, time_range=time_range)
+    with _collector_paused():
+        parsed = _parse(p, fmt, wanted)
+        source = SourceInfo(path=str(p), format=fmt, size_bytes=p.stat().st_size)
+        return assemble(parsed, source, messages=wanted, time_range=time_range)
+
+
+@contextlib.contextmanager
+def _collector_paused():
+    """Pause Python's cyclic garbage collector while a log is read.
+
+    A read allocates many acyclic objects (frames, arrays, parameter changes); they trip the
+    collector's thresholds, and a full collection of everything the process holds (30-60 ms,
+    measured) then lands inside the read. Nothing a read creates needs the cycle collector, so it
+    is paused and restored as it was (reference counting frees memory as usual).
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
