@@ -10,7 +10,9 @@ dialect tables built), best of 3. Times are CPU seconds of this process
 
 from __future__ import annotations
 
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -49,10 +51,30 @@ def _ours_seconds(path: Path) -> float:
     return best
 
 
+#: size of the text log made by repeating the real one's records (there is no text writer)
+BIG_TEXT_MB = 20
+
+
+def _big_text_log(directory: Path, source: Path, size_mb: float = BIG_TEXT_MB) -> Path:
+    """A text log of about ``size_mb`` MB: the FMT lines of ``source`` once, then its other
+    lines (from the first FMT on) repeated."""
+    lines = source.read_bytes().splitlines(keepends=True)
+    first = next(k for k, line in enumerate(lines) if line.startswith(b"FMT"))
+    fmts = b"".join(line for line in lines[first:] if line.startswith(b"FMT"))
+    body = b"".join(line for line in lines[first:] if not line.startswith(b"FMT"))
+    path = directory / f"big_text_{size_mb:.0f}mb.log"
+    path.write_bytes(fmts + body * max(1, round(size_mb * 1e6 / len(body))))
+    return path
+
+
 def main(argv: list[str]) -> int:
     files = [Path(a) for a in argv] or sorted(
         p for p in (ROOT.parent / "shared" / "real_logs").glob("*") if p.suffix.lower() in {".tlog", ".log"}
     )
+    texts = [p for p in files if p.suffix.lower() == ".log"]
+    big_dir = Path(tempfile.mkdtemp(prefix="flightlog_bench_")) if texts and not argv else None
+    if big_dir is not None:
+        files.append(_big_text_log(big_dir, texts[0]))
     for path in files:
         size_mb = path.stat().st_size / 1e6
         ours = _ours_seconds(path)
@@ -61,6 +83,8 @@ def main(argv: list[str]) -> int:
             f"{path.name}: {size_mb:.2f} MB  flightlog {ours * 1e3:.1f} ms ({size_mb / ours:.1f} MB/s)  "
             f"pymavlink {theirs * 1e3:.0f} ms ({size_mb / theirs:.2f} MB/s)  ratio {theirs / ours:.0f}x\n"
         )
+    if big_dir is not None:
+        shutil.rmtree(big_dir)
     return 0
 
 

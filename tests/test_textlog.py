@@ -270,3 +270,72 @@ def test_empty_structure_fixup_on_data_lines_matches_pymavlink(tmp_path):
     parsed = read_textlog(path)
     _assert_same_as_pymavlink(path, parsed)
     assert parsed.messages["QUAD"]["D"].tolist() == ["", "z"]
+
+
+def test_numeric_spellings_match_python_conversion_like_pymavlink(tmp_path):
+    # values the compiled parser takes itself and ones it leaves to Python's float() / int()
+    floats = ["0", "-0", "-0.0", "+1.5", "1.", ".5", "007.250", "1e5", "1E-05", "-2.5e+3", "0e999",
+              "1e400", "-1e-400", "nan", "-inf", "1_0.5", "3.141592653589793238462643383279",
+              "9007199254740993", "123456789012345678901234567890", "0.000000000000000000000001",
+              "1.7976931348623157e308", "4.9e-324", "٣.٥", "12345678901234567e-22"]
+    ints = ["0", "-0", "+7", "007", "1_000", "٤٢", "99999999999999999", "-999999999999999999"]
+    lines = HEADER + ["FMT, 20, 30, NUMF, Qd, TimeUS,V", "FMT, 21, 30, NUMI, Qq, TimeUS,V",
+                      "FMT, 22, 30, BIGQ, QQ, TimeUS,V"]
+    lines += [f"NUMF, {k}, {v}" for k, v in enumerate(floats)]
+    lines += [f"NUMI, {k}, {v}" for k, v in enumerate(ints)]
+    lines += ["BIGQ, 1, 18446744073709551615", "BIGQ, 2, 5"]
+    path = tmp_path / "numbers.log"
+    path.write_bytes(_text(lines))
+    parsed = read_textlog(path)
+    _assert_same_as_pymavlink(path, parsed)
+    got = parsed.messages["NUMF"]["V"].to_numpy()
+    want = np.array([float(v) for v in floats])
+    assert np.array_equal(got.view(np.int64)[~np.isnan(want)], want.view(np.int64)[~np.isnan(want)])  # bit-exact
+    assert parsed.messages["NUMI"]["V"].dtype == np.int64
+    assert parsed.messages["BIGQ"]["V"].tolist() == [2**64 - 1, 5]
+
+
+def test_bad_numbers_are_nan_with_one_issue_per_column():
+    lines = HEADER + ["ATT, 1000, 1.5, x, 2", "ATT, 2000, 1..5, 2, 3", "ATT, 3000, 4, 5, 6",
+                      "EV, 1.0", "EV, 7"]
+    parsed = parse_textlog(_text(lines))
+    att = parsed.messages["ATT"]
+    assert att["Roll"].tolist()[0] == 1.5 and math.isnan(att["Roll"].tolist()[1])
+    assert math.isnan(att["Pitch"].tolist()[0]) and att["Pitch"].tolist()[1:] == [2.0, 5.0]
+    ev = parsed.messages["EV"]["Id"]
+    assert ev.dtype == np.float64 and math.isnan(ev.tolist()[0]) and ev.tolist()[1:] == [7.0]
+    messages = [i.message for i in parsed.issues if i.kind == ISSUE_BAD_LINE]
+    assert sum("ATT.Roll" in m for m in messages) == 1 and sum("ATT.Pitch" in m for m in messages) == 1
+    assert any("EV.Id do not convert to int" in m for m in messages)
+
+
+def test_odd_lines_match_pymavlink(tmp_path):
+    lines = HEADER + [
+        "FMT, 30, 40, LONGERNAME12, Qf, TimeUS,V",  # a name longer than 8 bytes
+        "LONGERNAME12, 1000, 0.5",
+        "MSG, 2000, ends in a separator\x1c",  # bytes.rstrip() keeps \x1c (str.rstrip would not)
+        "MSG, 2500, trailing comma,",
+        "ATT, 3000, 1, 2, 3, 4, 5",  # extra values ignored
+        "ATT, 3500, 1, 2",  # too few values: skipped
+        "NOPE, 1, 2",  # no FMT: skipped
+        "ATT, 4000,  7, 8 , 9\t",  # spaces around values
+        "PARM, 5000, ÄÖÜ_µ, 1.25",  # non-ASCII text
+        "",
+        "   ",
+        "ATT, 6000, 1, 2, 3",
+    ]
+    for newline in ("\r\n", "\n"):
+        path = tmp_path / "odd.log"
+        path.write_bytes(_text(lines, newline=newline))
+        parsed = read_textlog(path)
+        _assert_same_as_pymavlink(path, parsed)
+        assert parsed.messages["MSG"]["Message"].tolist()[-2:] == ["ends in a separator\x1c", "trailing comma,"]
+        kinds = [i.kind for i in parsed.issues]
+        assert ISSUE_UNKNOWN_TYPE in kinds and ISSUE_BAD_LINE in kinds
+
+
+def test_name_longer_than_64_bytes_is_an_unknown_type():
+    name = "X" * 70
+    parsed = parse_textlog(_text(HEADER + [f"{name}, 1, 2", "ATT, 1000, 1, 2, 3"]))
+    assert len(parsed.messages["ATT"]) == 1
+    assert any(i.kind == ISSUE_UNKNOWN_TYPE and name in i.message for i in parsed.issues)

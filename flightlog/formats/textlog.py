@@ -17,9 +17,13 @@ Unlike pymavlink, nothing here raises on damage: lines that are not UTF-8, too s
 an unusable FMT become :class:`~flightlog.log.ParseIssue` records; a value that does not
 convert becomes NaN, with one issue per (type, column) giving the count.
 
-Lines are located, counted and grouped by type with numpy on the raw bytes; each type's
-lines are then split in one ``str.split`` of the joined block and converted per column.
-ASCII whitespace is right-stripped (``str.rstrip`` would also strip rare Unicode spaces).
+Implementation: one compiled pass (:mod:`flightlog.formats.text_kernels`) finds every line,
+its right-stripped end (what ``bytes.rstrip()`` strips, as pymavlink does before decoding)
+and its delimiters; lines are grouped by name with one sort; a second compiled pass over the
+file converts every numeric value straight from the bytes, exactly as ``int`` / ``float``
+would, and leaves the few spellings it cannot do exactly (spaces, underscores, ``nan``, very
+long digit strings, non-ASCII digits, damage) to Python. Only text columns and FMT lines
+become Python strings.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ import pandas as pd
 
 from flightlog.formats.df_meta import column_multipliers, column_units, instance_column, round_multiplier
 from flightlog.formats.dfformat import FMT_COLUMNS, FMT_FORMAT, FMT_LENGTH, FMT_TYPE
+from flightlog.formats.text_kernels import column_bounds, column_ok, parse_numbers, scan_lines
 from flightlog.log import (
     ISSUE_BAD_FORMAT,
     ISSUE_BAD_LINE,
@@ -59,6 +64,9 @@ _KNOWN_CHARS = _INT_CHARS | _FLOAT_CHARS | _STR_CHARS | _RAW_CHARS
 #: at most this many individual bad-line issues; the rest are summarised
 MAX_LINE_ISSUES = 200
 
+#: longer names are not grouped by their bytes (they never have an FMT)
+_MAX_NAME = 64
+
 
 @dataclass(frozen=True)
 class _TextFormat:
@@ -73,15 +81,85 @@ class _TextFormat:
 
 
 class _Group:
-    """Lines of one (name, format version): a vectorised part and a per-line part."""
+    """Records of one (name, format version): data lines read from their bytes, or FMT rows.
 
-    __slots__ = ("fmt", "fast_lines", "slow_lines", "slow_rows")
+    Parameters
+    ----------
+    fmt : _TextFormat
+        The format the records follow.
+    """
+
+    __slots__ = ("fmt", "lines", "rows")
 
     def __init__(self, fmt: _TextFormat):
         self.fmt = fmt
-        self.fast_lines: list[np.ndarray] = []  # line numbers with exactly the format's field count
-        self.slow_lines: list[int] = []  # line numbers split one by one
-        self.slow_rows: list[list[str]] = []
+        self.lines: np.ndarray | list[int] = []  # line numbers, ascending
+        self.rows: list[list[str]] | None = None  # FMT records: their values, already split
+
+
+class _Lines:
+    """The line table of a text log and what is known about each line.
+
+    Parameters
+    ----------
+    data : bytes
+        The whole file.
+    start : int
+        Offset of the first record.
+    delim : str
+        The field delimiter, ``", "`` or ``","``.
+
+    Attributes
+    ----------
+    starts, raw_ends, ends : int64 arrays
+        Per line: first byte, end before the newline, end after right-stripping.
+    table : int64 array
+        The line table of :func:`~flightlog.formats.text_kernels.scan_lines`; its rows are
+        also the attributes ``starts`` ... ``name_len``.
+    first, delims, count : int64 arrays
+        Per line: index in ``dpos`` of its first delimiter, how many delimiters it has, and
+        how many values pymavlink sees (``delims`` plus one for ``lone`` lines).
+    name_len, keys, high, lone, dpos
+        See :func:`~flightlog.formats.text_kernels.scan_lines`.
+    issues : list of ParseIssue
+        Issues about single lines, in the order they are found.
+    """
+
+    def __init__(self, data: bytes, start: int, delim: str):
+        self.data = data
+        self.delim = delim
+        self.buf = np.frombuffer(data, dtype=np.uint8)
+        self.table, self.keys, self.high, self.lone, self.dpos = scan_lines(
+            self.buf, start, delim == ", ", data.count(b"\n", start), data.count(b",", start))
+        self.starts, self.raw_ends, self.ends, self.first, self.delims, self.name_len = self.table
+        self.count = self.delims + self.lone
+        self.issues: list[ParseIssue] = []
+
+    def bad(self, line: int, why: str, kind: str = ISSUE_BAD_LINE) -> None:
+        """Record an issue about line number ``line``."""
+        self.issues.append(ParseIssue(kind, int(self.starts[line]), int(self.raw_ends[line] - self.starts[line]), why))
+
+    def offset(self, line) -> int:
+        """Byte offset of line number ``line``."""
+        return int(self.starts[line])
+
+    def elements(self, line: int) -> list[str]:
+        """The line split on the delimiter, as pymavlink splits it (with its fix-up)."""
+        elements = self.data[self.starts[line]:self.ends[line]].decode("utf-8").split(self.delim)
+        if len(elements) == 5 and elements[-1] == ",":  # pymavlink: empty structure
+            elements[-1] = ""
+            elements.append("")
+        return elements
+
+    def bounds(self, lines: np.ndarray, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """Start and end offsets of value ``j`` of ``lines``."""
+        return column_bounds(self.dpos, self.table, self.lone, lines, len(self.delim), j)
+
+    def strings(self, starts: np.ndarray, stops: np.ndarray) -> list[str]:
+        """The byte ranges ``[starts, stops)`` decoded (each lies inside a valid UTF-8 line)."""
+        if not starts.size:
+            return []
+        return _joined(self.data, starts, stops).decode("utf-8").split("\n")
 
 
 def _find_start(data: bytes) -> tuple[int, str]:
@@ -100,38 +178,64 @@ def _columns_of(text: str) -> tuple[str, ...]:
     return () if cols == [""] else tuple(cols)
 
 
+def _fallback(values: np.ndarray, ok: np.ndarray, strings: list[str], char: str) -> tuple[object, int, int]:
+    """Finish a numeric column: convert the fields ``ok`` marks False with Python itself.
+
+    Parameters
+    ----------
+    values : ndarray
+        int64 or float64 values, right where ``ok`` is True.
+    ok : bool ndarray
+        Which values are already right.
+    strings : list of str
+        The text of the other fields, in order.
+    char : str
+        The format character.
+
+    Returns
+    -------
+    (array, number of failures, index of the first failure)
+        Failures are NaN (an int column becomes float64); an int column with values beyond
+        int64 holds Python ints (object), as pymavlink gives them.
+    """
+    parse = int if char in _INT_CHARS else float
+    where = np.flatnonzero(~ok).tolist()
+    parsed: list[object] = []
+    failed: list[int] = []
+    for k, text in zip(where, strings):
+        try:
+            parsed.append(parse(text))
+        except (ValueError, OverflowError):
+            parsed.append(np.nan)
+            failed.append(k)
+    first = failed[0] if failed else -1
+    if char in _FLOAT_CHARS:
+        values[where] = parsed
+        return values, len(failed), first
+    out = values.tolist()
+    for k, value in zip(where, parsed):
+        out[k] = value
+    if failed:
+        return np.array(out, dtype=np.float64), len(failed), first
+    try:  # only overflowed int64: keep the Python ints
+        return np.array(out, dtype=np.int64), 0, -1
+    except OverflowError:
+        return np.array(out, dtype=object), 0, -1
+
+
+def _text_values(strings: list[str], char: str, is_file: bool) -> np.ndarray:
+    """A string column: ``n``/``N``/``Z`` cut at the first NUL (not in FILE records)."""
+    if char in _STR_CHARS and not is_file:
+        strings = [v.split("\0", 1)[0] if "\0" in v else v for v in strings]
+    return np.array(strings, dtype=object)
+
+
 def _convert(values: list[str], char: str, is_file: bool) -> tuple[object, int, int]:
     """Convert one column's strings; return (array, number of failures, index of first failure)."""
-    if char in _INT_CHARS or char in _FLOAT_CHARS:
-        target = np.int64 if char in _INT_CHARS else np.float64
-        parse = int if char in _INT_CHARS else float
-        try:
-            return np.fromiter(map(parse, values), dtype=target, count=len(values)), 0, -1
-        except (ValueError, OverflowError):
-            pass
-        out: list[object] = []
-        bad = 0
-        first = -1
-        for k, v in enumerate(values):
-            try:
-                out.append(parse(v))
-            except (ValueError, OverflowError):
-                out.append(np.nan)
-                bad += 1
-                if first < 0:
-                    first = k
-        if char in _INT_CHARS:
-            if bad:
-                return np.array(out, dtype=np.float64), bad, first
-            try:  # only overflowed int64: keep the Python ints
-                return np.array(out, dtype=np.int64), 0, -1
-            except OverflowError:
-                return np.array(out, dtype=object), 0, -1
-        return np.array(out, dtype=np.float64), bad, first
-    if char in _STR_CHARS and not is_file:
-        cut = [v.split("\0", 1)[0] if "\0" in v else v for v in values]
-        return np.array(cut, dtype=object), 0, -1
-    return np.array(values, dtype=object), 0, -1
+    if char in _STR_CHARS or char in _RAW_CHARS:
+        return _text_values(values, char, is_file), 0, -1
+    target = np.int64 if char in _INT_CHARS else np.float64
+    return _fallback(np.zeros(len(values), dtype=target), np.zeros(len(values), dtype=bool), values, char)
 
 
 def _time_column(name: str, columns: tuple[str, ...]) -> tuple[str, float] | None:
@@ -149,37 +253,122 @@ def _time_column(name: str, columns: tuple[str, ...]) -> tuple[str, float] | Non
     return None
 
 
-def _line_table(buf: np.ndarray, start: int, delim: str):
-    """Per line from ``start``: start offset, right-stripped end, delimiter count, first delimiter.
+def _usable_lines(lines: _Lines) -> np.ndarray:
+    """Lines that can be records: ended, UTF-8 and delimited (issues for the others)."""
+    data, starts = lines.data, lines.starts
+    nlines = starts.size
+    usable = np.ones(nlines, dtype=bool)
+    if nlines and not data.endswith(b"\n"):
+        # pymavlink drops a last line that has no line end; it may be cut short anyway
+        usable[-1] = False
+        lines.bad(nlines - 1, f"last line at offset {lines.offset(-1)} has no line end; dropped as cut short",
+                  ISSUE_TRUNCATED)
+    # lines with bytes >= 0x80 must be valid UTF-8 (pymavlink decodes each line)
+    for line in np.flatnonzero(lines.high & usable).tolist():
+        try:
+            data[starts[line]:lines.raw_ends[line]].decode("utf-8")
+        except UnicodeDecodeError as exc:
+            usable[line] = False
+            lines.bad(line, f"line at offset {lines.offset(line)} is not UTF-8 ({exc.reason} at byte {exc.start})")
+    # lines without a delimiter: pymavlink skips them silently; blank ones are no issue
+    for line in np.flatnonzero(usable & (lines.count == 0) & (lines.ends > starts)).tolist():
+        lines.bad(line, f"line at offset {lines.offset(line)} has no delimited fields")
+    return usable & (lines.count > 0)
 
-    The right strip removes ASCII whitespace (what ``str.rstrip`` removes in practice).
+
+def _name_keys(lines: _Lines, usable: np.ndarray):
+    """Group the usable lines by name (the bytes before the first delimiter).
+
+    Returns
+    -------
+    (line numbers, distinct names (bytes, ascending), per distinct name the positions of its
+    lines in ``line numbers`` (ascending), whether each line's name is longer than 64 bytes)
     """
-    n = buf.size
-    newlines = np.flatnonzero(buf[start:] == 10) + start
-    starts = np.concatenate(([start], newlines + 1)).astype(np.int64)
-    raw_ends = np.concatenate((newlines, [n])).astype(np.int64)
-    if starts[-1] >= n:  # the file ends with a newline: no last line
-        starts, raw_ends = starts[:-1], raw_ends[:-1]
-    ends = raw_ends.copy()
-    space = np.zeros(256, dtype=bool)
-    space[[9, 10, 11, 12, 13, 28, 29, 30, 31, 32]] = True
-    while True:
-        more = ends > starts
-        more[more] = space[buf[ends[more] - 1]]
-        if not more.any():
-            break
-        ends[more] -= 1
-    if delim == ", ":
-        dpos = np.flatnonzero((buf[:-1] == 44) & (buf[1:] == 32)) if n > 1 else np.zeros(0, dtype=np.int64)
-        last_ok = ends - 1  # a ", " must start before end - 1
+    idx = np.flatnonzero(usable)
+    name_len = lines.name_len[idx]
+    width = int(min(name_len.max(initial=0), _MAX_NAME))
+    if width <= 8:  # big-endian numbers sort as their bytes do
+        keys = lines.keys[idx].astype(">u8")
+        width = 8
     else:
-        dpos = np.flatnonzero(buf == 44)
-        last_ok = ends
-    lo = np.searchsorted(dpos, starts)
-    hi = np.searchsorted(dpos, last_ok)
-    count = np.maximum(hi - lo, 0)
-    first = np.where(count > 0, dpos[np.minimum(lo, max(dpos.size - 1, 0))] if dpos.size else starts, ends)
-    return starts, raw_ends, ends, count, first
+        cols = np.arange(width, dtype=np.int64)
+        gather = lines.starts[idx, None] + cols[None, :]
+        matrix = lines.buf[np.minimum(gather, lines.buf.size - 1)] * (cols[None, :] < name_len[:, None])
+        keys = np.ascontiguousarray(matrix).view(f"S{width}").ravel()
+    order = np.argsort(keys, kind="stable")
+    ordered = keys[order]
+    heads = np.flatnonzero(np.concatenate(([True], ordered[1:] != ordered[:-1])))[: ordered.size]
+    bounds = np.append(heads, ordered.size)
+    members = [order[a:b] for a, b in zip(bounds[:-1].tolist(), bounds[1:].tolist())]
+    return idx, ordered[heads].view(f"S{width}").tolist(), members, name_len > _MAX_NAME
+
+
+def _read_fmts(lines: _Lines, fmt_lines: list[int]):
+    """Define the formats from the FMT lines, in order (they are records themselves too).
+
+    Returns
+    -------
+    (latest format per name, per name (defining line numbers, formats), groups of FMT records)
+    """
+    fmt_fmt = _TextFormat(FMT_TYPE, "FMT", FMT_LENGTH, FMT_FORMAT, FMT_COLUMNS, 0)
+    formats: dict[str, _TextFormat] = {"FMT": fmt_fmt}
+    versions: dict[str, int] = {"FMT": 0}
+    definitions: dict[str, tuple[list[int], list[_TextFormat]]] = {"FMT": ([-1], [fmt_fmt])}
+    groups: dict[tuple[str, int], _Group] = {}
+    for line in fmt_lines:
+        elements = lines.elements(line)
+        fmt = formats["FMT"]
+        if len(elements) < len(fmt.format) + 1:
+            lines.bad(line, f"FMT line at offset {lines.offset(line)} has {len(elements) - 1} value(s), "
+                            f"its format needs {len(fmt.format)}")
+            continue
+        values = elements[1:]
+        if lines.delim == ",":
+            values = values[0:4] + [",".join(values[4:])]
+        new = _define(values, versions, lines.offset(line), int(lines.raw_ends[line] - lines.starts[line]),
+                      lines.issues)
+        if new is None:
+            continue
+        formats[new.name] = new
+        def_lines, def_fmts = definitions.setdefault(new.name, ([], []))
+        def_lines.append(line)
+        def_fmts.append(new)
+        group = groups.setdefault((fmt.name, fmt.version), _Group(fmt))
+        if group.rows is None:
+            group.rows = []
+        group.lines.append(line)
+        group.rows.append(values[: len(fmt.format)])
+    return formats, definitions, groups
+
+
+def _group_data_lines(lines: _Lines, name: str, sel: np.ndarray, definition, groups, unknown, extra) -> None:
+    """Put the data lines ``sel`` of type ``name`` into the groups of their format versions."""
+    if definition is None:
+        if sel.size:
+            unknown[name] = [int(sel.size), lines.offset(sel[0])]
+        return
+    def_lines, def_fmts = definition
+    # sel is ascending and never holds an FMT line: version v takes the lines between
+    # its FMT line and the next one
+    cuts = np.searchsorted(sel, def_lines).tolist() + [sel.size]
+    if cuts[0] > 0:
+        unknown[name] = [cuts[0], lines.offset(sel[0])]
+    for fmt, a, b in zip(def_fmts, cuts[:-1], cuts[1:]):
+        if a == b:
+            continue
+        vsel = sel[a:b]
+        nfields = len(fmt.format)
+        count = lines.count[vsel]
+        short = count < nfields
+        if short.any():
+            for line in vsel[short].tolist():
+                lines.bad(line, f"{name} line at offset {lines.offset(line)} has {int(lines.count[line])} "
+                                f"value(s), its format needs {nfields}")
+            vsel, count = vsel[~short], count[~short]
+        more = count > nfields
+        if more.any():
+            extra[name] = [int(more.sum()), lines.offset(vsel[more][0])]
+        groups.setdefault((fmt.name, fmt.version), _Group(fmt)).lines = vsel
 
 
 def parse_textlog(data: bytes, *, messages: set[str] | None = None) -> ParsedLog:
@@ -208,137 +397,191 @@ def parse_textlog(data: bytes, *, messages: set[str] | None = None) -> ParsedLog
     if start > 0:
         issues.append(ParseIssue(ISSUE_NOTE, 0, start, f"{start} byte(s) before the first FMT line ignored"))
     wanted = None if messages is None else set(messages) | TEXT_METADATA
-    buf = np.frombuffer(data, dtype=np.uint8)
-    starts, raw_ends, ends, count, first = _line_table(buf, start, delim)
-    nlines = starts.size
-    last_truncated = nlines > 0 and not data.endswith(b"\n")
-    bad_lines: list[ParseIssue] = []
-
-    def bad(line: int, why: str, kind: str = ISSUE_BAD_LINE) -> None:
-        offset = int(starts[line])
-        bad_lines.append(ParseIssue(kind, offset, int(raw_ends[line] - starts[line]), why))
-
-    usable = np.ones(nlines, dtype=bool)
-    if last_truncated:
-        # pymavlink drops a last line that has no line end; it may be cut short anyway
-        usable[-1] = False
-        bad(nlines - 1, f"last line at offset {int(starts[-1])} has no line end; dropped as cut short",
-            ISSUE_TRUNCATED)
-    # lines with bytes >= 0x80 must be valid UTF-8 (pymavlink decodes each line)
-    high_lines = np.unique(np.searchsorted(starts, np.flatnonzero(buf[start:] >= 0x80) + start, side="right") - 1)
-    for line in high_lines[(high_lines >= 0) & usable[np.maximum(high_lines, 0)]].tolist():
-        try:
-            data[starts[line]:raw_ends[line]].decode("utf-8")
-        except UnicodeDecodeError as exc:
-            usable[line] = False
-            bad(line, f"line at offset {int(starts[line])} is not UTF-8 ({exc.reason} at byte {exc.start})")
-    # lines without a delimiter: pymavlink skips them silently; blank ones are no issue
-    no_fields = usable & (count == 0)
-    for line in np.flatnonzero(no_fields & (ends > starts)).tolist():
-        bad(line, f"line at offset {int(starts[line])} has no delimited fields")
-    usable &= count > 0
-    if delim == ", ":
-        # pymavlink's "empty structure" fix-up: 5 elements, the last one a lone "," -> 6 elements
-        tail = np.stack([buf[np.maximum(ends - k, 0)] for k in (3, 2, 1)], axis=1)
-        lone_comma = (count == 4) & (ends - starts >= 3) & (tail == [44, 32, 44]).all(axis=1)
-        count = count + lone_comma
-
-    # message name of every line (bytes before the first delimiter)
-    name_len = first - starts
-    lines_idx = np.flatnonzero(usable)
-    width = int(min(max(name_len[lines_idx].max(initial=1), 1), 64))
-    cols = np.arange(width, dtype=np.int64)
-    gather = starts[lines_idx, None] + cols[None, :]
-    mask = cols[None, :] < name_len[lines_idx, None]
-    matrix = buf[np.minimum(gather, buf.size - 1)] * mask
-    keys = np.ascontiguousarray(matrix).view(f"S{width}").ravel()
-    long_names = name_len[lines_idx] > width
-    uniq, inverse = np.unique(keys, return_inverse=True)
-    inverse = inverse.ravel()
-
-    def text_of(line: int) -> list[str]:
-        elements = data[starts[line]:ends[line]].decode("utf-8").split(delim)
-        if len(elements) == 5 and elements[-1] == ",":  # pymavlink: empty structure
-            elements[-1] = ""
-            elements.append("")
-        return elements
-
-    # FMT lines, in order: they define the formats (and are records themselves)
-    fmt_fmt = _TextFormat(FMT_TYPE, "FMT", FMT_LENGTH, FMT_FORMAT, FMT_COLUMNS, 0)
-    formats: dict[str, _TextFormat] = {"FMT": fmt_fmt}
-    versions: dict[str, int] = {"FMT": 0}
-    definitions: dict[str, tuple[list[int], list[_TextFormat]]] = {"FMT": ([-1], [fmt_fmt])}
-    groups: dict[tuple[str, int], _Group] = {}
-    fmt_key = np.searchsorted(uniq, np.bytes_(b"FMT"))
-    fmt_lines = lines_idx[inverse == fmt_key] if fmt_key < uniq.size and uniq[fmt_key] == b"FMT" else []
-    for line in np.asarray(fmt_lines).tolist():
-        elements = text_of(line)
-        fmt = formats["FMT"]
-        if len(elements) < len(fmt.format) + 1:
-            bad(line, f"FMT line at offset {int(starts[line])} has {len(elements) - 1} value(s), "
-                      f"its format needs {len(fmt.format)}")
-            continue
-        values = elements[1:]
-        if delim == ",":
-            values = values[0:4] + [",".join(values[4:])]
-        new = _define(values, versions, int(starts[line]), int(raw_ends[line] - starts[line]), bad_lines)
-        if new is None:
-            continue
-        formats[new.name] = new
-        lst = definitions.setdefault(new.name, ([], []))
-        lst[0].append(line)
-        lst[1].append(new)
-        key = (fmt.name, fmt.version)
-        group = groups.setdefault(key, _Group(fmt))
-        group.slow_lines.append(line)
-        group.slow_rows.append(values[: len(fmt.format)])
-
+    lines = _Lines(data, start, delim)
+    usable = _usable_lines(lines)
+    idx, names, members, long_names = _name_keys(lines, usable)
+    fmt_members = members[names.index(b"FMT")] if b"FMT" in names else np.zeros(0, dtype=np.int64)
+    formats, definitions, groups = _read_fmts(lines, idx[fmt_members].tolist())
     unknown: dict[str, list[int]] = {}
     extra: dict[str, list[int]] = {}
-    for k, key in enumerate(uniq.tolist()):
+    for key, member in zip(names, members):
         if key == b"FMT":
             continue
-        sel = lines_idx[inverse == k]
-        if long_names.any():
-            sel = sel[~long_names[inverse == k]]
         name = key.decode("utf-8", errors="replace")
-        if name not in definitions:
-            if sel.size:
-                unknown[name] = [int(sel.size), int(starts[sel[0]])]
-            continue
-        def_lines, def_fmts = definitions[name]
-        version = np.searchsorted(np.asarray(def_lines), sel) - 1
-        if (version < 0).any():
-            early = sel[version < 0]
-            unknown[name] = [int(early.size), int(starts[early[0]])]
-        for v in np.unique(version[version >= 0]).tolist():
-            fmt = def_fmts[v]
-            vsel = sel[version == v]
-            nfields = len(fmt.format)
-            short = count[vsel] < nfields
-            for line in vsel[short].tolist():
-                bad(line, f"{name} line at offset {int(starts[line])} has {int(count[line])} value(s), "
-                          f"its format needs {nfields}")
-            vsel = vsel[~short]
-            group = groups.setdefault((fmt.name, fmt.version), _Group(fmt))
-            slow = (count[vsel] > nfields) | (buf[np.maximum(ends[vsel] - 1, 0)] == 44)
-            if slow.any():
-                if (count[vsel] > nfields).any():
-                    extra[name] = [int((count[vsel] > nfields).sum()), int(starts[vsel[count[vsel] > nfields][0]])]
-                for line in vsel[slow].tolist():
-                    group.slow_lines.append(line)
-                    group.slow_rows.append(text_of(line)[1: nfields + 1])
-            group.fast_lines.append(vsel[~slow])
-    for line in long_names.nonzero()[0].tolist():
-        name = text_of(int(lines_idx[line]))[0]
-        entry = unknown.setdefault(name, [0, int(starts[lines_idx[line]])])
+        sel = idx[member[~long_names[member]]]
+        _group_data_lines(lines, name, sel, definitions.get(name), groups, unknown, extra)
+    for line in idx[long_names].tolist():
+        entry = unknown.setdefault(lines.elements(line)[0], [0, lines.offset(line)])
         entry[0] += 1
-
-    frames, time_lines, time_values = _build_frames(groups, wanted, issues, data, starts, ends, delim)
-    _fill_time(frames, time_lines, time_values, issues)
+    parts, time_lines, time_values = _convert_groups(groups, wanted, issues, lines)
+    timed = _time_index(time_lines, time_values, lines.starts.size)
+    if timed is None and parts:
+        issues.append(ParseIssue(ISSUE_TIME, None, 0, "no record carries a time (TimeUS, TimeMS or GPS T); "
+                                 "time_s is NaN"))
+    frames = _frames(parts, timed)
     result_formats = _message_formats(formats, frames)
-    _summarise(issues, bad_lines, unknown, extra)
+    _summarise(issues, lines.issues, unknown, extra)
     return ParsedLog(messages=frames, formats=result_formats, issues=issues, format="text")
+
+
+def _plan(groups, wanted) -> list[tuple[str, _Group, list[int], tuple[str, float] | None, bool]]:
+    """The groups to convert, in (name, version) order: (name, group, numbers of the columns
+    needed, time column, whether the records are kept)."""
+    plan = []
+    for (name, _version), group in sorted(groups.items(), key=lambda kv: kv[0]):
+        columns = group.fmt.columns[: len(group.fmt.format)]
+        keep = wanted is None or name in wanted
+        timing = _time_column(name, columns)
+        if (not keep and timing is None) or not len(group.lines):
+            continue
+        plan.append((name, group, [k for k, label in enumerate(columns) if keep or label == timing[0]],
+                     timing, keep))
+    return plan
+
+
+def _parse_numbers(lines: _Lines, plan) -> dict[int, tuple[list[int], list, list[int]]]:
+    """Numeric columns of every data group of ``plan``, in one compiled pass over the file.
+
+    Returns
+    -------
+    dict
+        ``id(group)`` -> (kind per value (0 text or not needed, 1 int, 2 float), values per
+        value (None for kind 0), failed conversions per value).
+    """
+    data_groups = [(group, needed) for _, group, needed, _, _ in plan if group.rows is None]
+    nlines = lines.starts.size
+    group_of = np.full(nlines, -1, dtype=np.int64)
+    row_of = np.zeros(nlines, dtype=np.int64)
+    layout = np.zeros((len(data_groups), 2), dtype=np.int64)
+    kinds: list[int] = []
+    slots: list[int] = []
+    size = [0, 0, 0]  # values of each kind so far
+    for g, (group, needed) in enumerate(data_groups):
+        own = np.asarray(group.lines, dtype=np.int64)
+        fmt = group.fmt.format
+        group_of[own] = g
+        row_of[own] = np.arange(own.size)
+        layout[g] = (len(kinds), len(fmt))
+        wanted = set(needed)
+        for k, char in enumerate(fmt):
+            kind = (1 if char in _INT_CHARS else 2 if char in _FLOAT_CHARS else 0) if k in wanted else 0
+            kinds.append(kind)
+            slots.append(size[kind])
+            size[kind] += own.size
+    arrays = (None, np.empty(size[1], dtype=np.int64), np.empty(size[2], dtype=np.float64))
+    failures = np.zeros(len(kinds), dtype=np.int64)
+    parse_numbers(lines.buf, lines.dpos, lines.table, lines.lone, len(lines.delim), group_of, row_of, layout,
+                  np.array(kinds, dtype=np.int8), np.array(slots, dtype=np.int64), arrays[1], arrays[2], failures)
+    out: dict[int, tuple[list[int], list, list[int]]] = {}
+    for g, (group, _) in enumerate(data_groups):
+        base, nfields = layout[g].tolist()
+        n = len(group.lines)
+        own_kinds = kinds[base: base + nfields]
+        values = [None if kind == 0 else arrays[kind][slot: slot + n]
+                  for kind, slot in zip(own_kinds, slots[base: base + nfields])]
+        out[id(group)] = (own_kinds, values, failures[base: base + nfields].tolist())
+    return out
+
+
+def _column_source(group: _Group, lines: _Lines, numbers):
+    """A function giving column ``k`` of ``group`` converted, with the result of
+    :func:`_convert`; ``numbers`` is what :func:`_parse_numbers` found for the group."""
+    if group.rows is not None:
+        texts = list(zip(*group.rows))
+        return lambda k, char, is_file: _convert(list(texts[k]), char, is_file)
+    own = np.asarray(group.lines, dtype=np.int64)
+    kinds, values, failures = numbers
+
+    def column(k: int, char: str, is_file: bool) -> tuple[object, int, int]:
+        if not kinds[k]:
+            return _text_values(lines.strings(*lines.bounds(own, k)), char, is_file), 0, -1
+        if not failures[k]:
+            return values[k], 0, -1
+        ok = column_ok(lines.buf, lines.dpos, lines.table, lines.lone, own, len(lines.delim), k, kinds[k])
+        return _fallback(values[k], ok, lines.strings(*lines.bounds(own[~ok], k)), char)
+
+    return column
+
+
+def _convert_groups(groups, wanted, issues, lines: _Lines):
+    """Converted columns per name, plus (line number, time) of every timed record.
+
+    Returns
+    -------
+    (per kept name a list of (line numbers, {label: values}) per format version, line numbers
+    of timed records, their seconds since boot)
+    """
+    parts: dict[str, list[tuple[np.ndarray, dict[str, object]]]] = {}
+    time_lines: list[np.ndarray] = []
+    time_values: list[np.ndarray] = []
+    plan = _plan(groups, wanted)
+    numbers = _parse_numbers(lines, plan)
+    for name, group, needed, timing, keep in plan:
+        fmt = group.fmt
+        own = np.asarray(group.lines, dtype=np.int64)
+        column = _column_source(group, lines, numbers.get(id(group)))
+        values_of: dict[str, object] = {}
+        for k in needed:
+            label = fmt.columns[k]
+            values, nbad, first_bad = column(k, fmt.format[k], name == "FILE")
+            if nbad:
+                issues.append(ParseIssue(
+                    ISSUE_BAD_LINE, lines.offset(own[first_bad]), 0,
+                    f"{nbad} value(s) of {name}.{label} do not convert to "
+                    f"{'int' if fmt.format[k] in _INT_CHARS else 'float'}; set to NaN"))
+            values_of[label] = values
+        if timing is not None:
+            seconds = np.asarray(values_of[timing[0]], dtype=np.float64) / timing[1]
+            good = np.isfinite(seconds)
+            time_lines.append(own[good])
+            time_values.append(seconds[good])
+        if keep:
+            parts.setdefault(name, []).append((own, values_of))
+    return parts, time_lines, time_values
+
+
+def _time_index(time_lines: list[np.ndarray], time_values: list[np.ndarray], nlines: int):
+    """Per line, the seconds of the last timed record at or before it (leading lines: of the
+    first timed record), or None when no record is timed."""
+    if not sum(t.size for t in time_lines):
+        return None
+    timed = np.concatenate(time_lines)
+    at = np.full(nlines, -1, dtype=np.int64)
+    at[timed] = timed
+    np.maximum.accumulate(at, out=at)
+    at[at < 0] = timed.min()
+    seconds = np.empty(nlines)
+    seconds[timed] = np.concatenate(time_values)
+    return seconds[at]
+
+
+def _time_of(own: np.ndarray, timed: np.ndarray | None) -> np.ndarray:
+    """``time_s`` of the records at lines ``own`` (NaN when no record is timed); ``timed`` is
+    from :func:`_time_index`."""
+    return np.full(own.size, np.nan) if timed is None else timed[own]
+
+
+def _same_layout(pieces) -> bool:
+    """Whether every piece has the same labels with the same dtypes (then concatenating the
+    columns gives what ``pd.concat`` of their frames gives)."""
+    labels = [(tuple(v), tuple(np.asarray(a).dtype for a in v.values())) for _, v in pieces]
+    return all(item == labels[0] for item in labels)
+
+
+def _frames(parts, timed) -> dict[str, pd.DataFrame]:
+    """One DataFrame per name (format versions concatenated), ``time_s`` last."""
+    frames: dict[str, pd.DataFrame] = {}
+    for name, pieces in parts.items():
+        own = np.concatenate([o for o, _ in pieces]) if len(pieces) > 1 else pieces[0][0]
+        if len(pieces) == 1 or _same_layout(pieces):
+            values_of = {label: np.concatenate([v[label] for _, v in pieces]) if len(pieces) > 1 else values
+                         for label, values in pieces[0][1].items()}
+            frame = pd.DataFrame({**values_of, "time_s": _time_of(own, timed)}, index=pd.RangeIndex(own.size))
+        else:
+            frame = pd.concat([pd.DataFrame(v, index=pd.RangeIndex(o.size)) for o, v in pieces], ignore_index=True)
+            frame["time_s"] = _time_of(own, timed)
+        frames[name] = frame
+    return frames
 
 
 def _define(values: list[str], versions: dict[str, int], offset: int, length: int,
@@ -384,99 +627,6 @@ def _joined(data: bytes, starts: np.ndarray, ends: np.ndarray) -> bytes:
     out = buf[np.minimum(index, buf.size - 1)]
     out[first_out + seg - 1] = 10
     return out[:-1].tobytes()
-
-
-def _group_columns(group: _Group, data: bytes, starts, ends, delim: str):
-    """(line numbers in file order, one list of strings per format field) of a group."""
-    nfields = len(group.fmt.format)
-    fast = np.concatenate(group.fast_lines) if group.fast_lines else np.zeros(0, dtype=np.int64)
-    slow_lines = list(group.slow_lines)
-    slow_rows = list(group.slow_rows)
-    columns: list[list[str]] = [[] for _ in range(nfields)]
-    if fast.size:
-        flat = _joined(data, starts[fast], ends[fast]).decode("utf-8").replace("\n", delim).split(delim)
-        if len(flat) == fast.size * (nfields + 1):
-            columns = [flat[j::nfields + 1] for j in range(1, nfields + 1)]
-        else:  # cannot happen for well-counted lines; split them one by one
-            for line in fast.tolist():
-                slow_lines.append(line)
-                slow_rows.append(data[starts[line]:ends[line]].decode("utf-8").split(delim)[1: nfields + 1])
-            fast = np.zeros(0, dtype=np.int64)
-    if not slow_lines:
-        return fast, columns
-    lines = np.concatenate((fast, np.asarray(slow_lines, dtype=np.int64)))
-    order = np.argsort(lines, kind="stable").tolist()
-    slow_cols = list(zip(*slow_rows)) if nfields else []
-    merged = []
-    for j in range(nfields):
-        both = columns[j] + list(slow_cols[j])
-        merged.append([both[i] for i in order])
-    return lines[order], merged
-
-
-def _build_frames(groups, wanted, issues, data, starts, ends, delim):
-    """DataFrames per name, plus (line number, time) of every timed record for time filling."""
-    per_name: dict[str, list[pd.DataFrame]] = {}
-    time_lines: list[np.ndarray] = []
-    time_values: list[np.ndarray] = []
-    for (name, _version), group in sorted(groups.items(), key=lambda kv: kv[0]):
-        fmt = group.fmt
-        columns = fmt.columns[: len(fmt.format)]
-        keep = wanted is None or name in wanted
-        timing = _time_column(name, columns)
-        if not keep and timing is None:
-            continue
-        lines, strings = _group_columns(group, data, starts, ends, delim)
-        if not lines.size:
-            continue
-        values_of: dict[str, object] = {}
-        for k, label in enumerate(columns):
-            if not keep and label != timing[0]:
-                continue
-            values, nbad, first_bad = _convert(strings[k], fmt.format[k], name == "FILE")
-            if nbad:
-                issues.append(ParseIssue(
-                    ISSUE_BAD_LINE, int(starts[lines[first_bad]]), 0,
-                    f"{nbad} value(s) of {name}.{label} do not convert to "
-                    f"{'int' if fmt.format[k] in _INT_CHARS else 'float'}; set to NaN"))
-            values_of[label] = values
-        if timing is not None:
-            seconds = np.asarray(values_of[timing[0]], dtype=np.float64) / timing[1]
-            good = np.isfinite(seconds)
-            time_lines.append(lines[good])
-            time_values.append(seconds[good])
-        if keep:
-            frame = pd.DataFrame(values_of, index=pd.RangeIndex(lines.size))
-            frame["_line"] = lines
-            per_name.setdefault(name, []).append(frame)
-    frames: dict[str, pd.DataFrame] = {}
-    for name, parts in per_name.items():
-        frames[name] = parts[0] if len(parts) == 1 else pd.concat(parts, ignore_index=True)
-    return frames, time_lines, time_values
-
-
-def _fill_time(frames, time_lines, time_values, issues) -> None:
-    """``time_s`` per record: own time, else the previous timed record's, else the first one."""
-    if time_lines:
-        lines = np.concatenate(time_lines)
-        seconds = np.concatenate(time_values)
-        order = np.argsort(lines, kind="stable")
-        lines = lines[order]
-        seconds = seconds[order]
-    else:
-        lines = np.zeros(0, dtype=np.int64)
-        seconds = np.zeros(0)
-    if not lines.size and frames:
-        issues.append(ParseIssue(ISSUE_TIME, None, 0, "no record carries a time (TimeUS, TimeMS or GPS T); "
-                                 "time_s is NaN"))
-    for name, frame in frames.items():
-        own = frame.pop("_line").to_numpy()
-        if lines.size:
-            idx = np.searchsorted(lines, own, side="right") - 1
-            time_s = seconds[np.maximum(idx, 0)]
-        else:
-            time_s = np.full(own.size, np.nan)
-        frame["time_s"] = time_s.astype(np.float64)
 
 
 def _message_formats(formats: dict[str, _TextFormat], frames) -> dict[str, MessageFormat]:
