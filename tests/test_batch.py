@@ -99,14 +99,19 @@ def test_discovery_goes_by_content_not_names(tmp_path):
     write_synthetic_flight(logs / "nested" / "deep" / "flight.txt")  # a log, whatever its name
     (logs / "notes.bin").write_bytes(b"not a log at all\n" * 50)
     (logs / "empty.BIN").write_bytes(b"")
+    (logs / "report.html").write_text("<html>a report, not a log</html>")
     (tmp_path / "nothing_here").mkdir()
     junk = tmp_path / "random.bin"
     junk.write_bytes(np.random.default_rng(1).bytes(4096))
     found = discover_logs([logs, tmp_path / "nothing_here", junk, tmp_path / "missing.bin", logs])
     assert [Path(f.path).name for f in found.logs] == ["flight.txt"]
     assert found.logs[0].format == "dataflash"
-    assert found.ignored == 2  # notes.bin and empty.BIN inside the walked directory
+    assert found.ignored == 1  # report.html: not named like a log, passed over (and counted)
     reasons = {Path(r.path).name: r.reason for r in found.rejected}
+    # named like logs inside the walked directory but not logs: failures, never passed over
+    assert reasons["notes.bin"].startswith("is not an ArduPilot log") and "named like a log" in reasons["notes.bin"]
+    assert reasons["empty.BIN"] == "is empty (0 bytes) (named like a log)"
+    assert len(found.rejected) == 5  # notes.bin and empty.BIN once each, though `logs` is given twice
     assert reasons["nothing_here"] == "directory contains no log files"
     assert "not an ArduPilot log" in reasons["random.bin"]
     assert reasons["missing.bin"] == "no such file or directory"

@@ -60,6 +60,11 @@ def report_beside(path: str | os.PathLike) -> str | None:
     return None
 
 
+#: file name endings of ArduPilot logs: a file met in a directory that carries one but is not a
+#: log by its content (empty, damaged header, truncated to nothing) is a failure, not passed over
+LOG_SUFFIXES = frozenset({".bin", ".log", ".tlog"})
+
+
 def _walk(root: Path) -> Iterable[Path]:
     for dirpath, dirnames, filenames in os.walk(root):
         dirnames.sort()
@@ -70,9 +75,12 @@ def _walk(root: Path) -> Iterable[Path]:
 def discover_logs(paths: Iterable[str | os.PathLike]) -> Discovery:
     """Find every log under ``paths`` (files or directories, searched recursively).
 
-    A file named directly that is not a log, a missing path, and a directory holding no log are
-    *rejected* (the batch records them as failures). Files met while walking a directory that
-    are not logs (reports, notes, junk) are only counted in ``ignored``. Each file is listed once.
+    Logs are recognised by their first bytes, whatever their names. A file named directly that
+    is not a log, a missing path, a directory holding no log, and a file met in a directory whose
+    name ends like a log (``.bin``, ``.log``, ``.tlog``) but whose content is not one (empty, a
+    damaged header) are *rejected* (the batch records them as failures). Other files met while
+    walking a directory (reports, notes, truth files) are only counted in ``ignored``. Each file
+    is listed once.
     """
     logs: list[FoundLog] = []
     rejected: list[Rejected] = []
@@ -94,9 +102,11 @@ def discover_logs(paths: Iterable[str | os.PathLike]) -> Discovery:
                     continue
                 if key in passed_over:
                     continue
-                fmt, _ = sniff_file(file)
+                fmt, reason = sniff_file(file)
                 if fmt is None:
                     passed_over.add(key)
+                    if file.suffix.lower() in LOG_SUFFIXES:
+                        rejected.append(Rejected(str(file), f"{reason} (named like a log)"))
                     continue
                 seen.add(key)
                 logs.append(FoundLog(str(file), fmt))
@@ -113,4 +123,5 @@ def discover_logs(paths: Iterable[str | os.PathLike]) -> Discovery:
             continue
         seen.add(key)
         logs.append(FoundLog(str(path), fmt))
-    return Discovery(tuple(logs), tuple(rejected), len(passed_over))
+    named_like_logs = {str(Path(r.path).resolve()) for r in rejected}
+    return Discovery(tuple(logs), tuple(rejected), len(passed_over - named_like_logs))
