@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import re
-import time
 
 import numpy as np
 import pandas as pd
@@ -236,7 +235,7 @@ def test_params_and_modes_agree_with_pymavlink():
 
 
 @pytest.mark.real_logs
-def test_assemble_is_fast_on_a_big_log():
+def test_assemble_of_a_big_log_is_repeatable_and_finds_every_arming():
     path = REAL_LOGS / "fdeedat__00000008.BIN"
     if not path.exists():
         pytest.skip("real logs not present")
@@ -244,13 +243,11 @@ def test_assemble_is_fast_on_a_big_log():
 
     parsed = read_dataflash(path)
     source = SourceInfo(str(path), "dataflash", path.stat().st_size)
-    assemble(parsed, source)
-    start = time.perf_counter()
-    for _ in range(5):
-        log = assemble(parsed, source)
-    per_call_ms = (time.perf_counter() - start) / 5 * 1e3
-    assert per_call_ms < 50, f"assemble took {per_call_ms:.1f} ms"
+    first = assemble(parsed, source)
+    log = assemble(parsed, source)  # assembling does not consume or alter the parsed frames
     assert len(log.arming) == 16 and log.arming[0].armed
+    assert log.arming == first.arming and log.modes == first.modes and log.params == first.params
+    # (its speed is part of bench/parse.py, which times flightlog.read = parse + assemble)
 
 
 def test_tlog_statustext_chunks_are_joined():
