@@ -187,3 +187,38 @@ def test_older_databases_are_migrated_in_order(tmp_path, monkeypatch):
     with ResultStore(db):
         pass
     assert applied == [2]  # applied once, not on every open
+
+
+
+def test_opening_retries_while_the_database_is_locked():
+    """Two batches starting on one new database can race for the lock that switching it to WAL
+    needs, and SQLite then answers 'database is locked' at once (seen under load): the store
+    retries that step until its timeout; any other error is raised at once."""
+    import sqlite3
+
+    from flightlog.batch.store import _while_locked
+
+    calls = []
+
+    def locked_twice():
+        calls.append(1)
+        if len(calls) < 3:
+            raise sqlite3.OperationalError("database is locked")
+
+    _while_locked(locked_twice, timeout_s=5)
+    assert len(calls) == 3
+
+    def broken():
+        calls.append(1)
+        raise sqlite3.OperationalError("disk I/O error")
+
+    calls.clear()
+    with pytest.raises(sqlite3.OperationalError, match="disk I/O"):
+        _while_locked(broken, timeout_s=5)
+    assert len(calls) == 1
+
+    def always_locked():
+        raise sqlite3.OperationalError("database is locked")
+
+    with pytest.raises(sqlite3.OperationalError, match="locked"):
+        _while_locked(always_locked, timeout_s=0.05)

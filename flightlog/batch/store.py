@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import math
 import sqlite3
+import time
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -77,6 +78,22 @@ def _json(value: Any) -> str:
     return dumps(value, indent=None)
 
 
+def _while_locked(step, timeout_s: float) -> None:
+    """Run ``step()``, again after a short pause while another connection holds the lock that
+    it needs (``database is locked``), for up to ``timeout_s`` seconds."""
+    deadline = time.monotonic() + timeout_s
+    pause_s = 0.01
+    while True:
+        try:
+            step()
+            return
+        except sqlite3.OperationalError as exc:
+            if "locked" not in str(exc) or time.monotonic() + pause_s > deadline:
+                raise
+        time.sleep(pause_s)
+        pause_s = min(pause_s * 2, 0.5)
+
+
 class ResultStore:
     """Reads and writes one result database. Use as a context manager, or call :meth:`close`.
 
@@ -93,13 +110,18 @@ class ResultStore:
         try:
             self._con = sqlite3.connect(self.path, timeout=timeout_s, isolation_level=None)
             self._con.execute(f"PRAGMA busy_timeout = {int(timeout_s * 1000)}")
-            if self.path != ":memory:":
-                self._con.execute("PRAGMA journal_mode = WAL")
-            self._con.execute("PRAGMA foreign_keys = ON")
-            self._con.execute("PRAGMA synchronous = NORMAL")
-            self._migrate()
+            _while_locked(self._open, timeout_s)
         except sqlite3.DatabaseError as exc:
             raise StoreError(f"{self.path}: cannot be used as a result database ({exc})") from exc
+
+    def _open(self) -> None:
+        if self.path != ":memory:":
+            # switching a new file to WAL needs an exclusive lock that SQLite does not wait
+            # for (no busy handler): two batches opening one new database race here
+            self._con.execute("PRAGMA journal_mode = WAL")
+        self._con.execute("PRAGMA foreign_keys = ON")
+        self._con.execute("PRAGMA synchronous = NORMAL")
+        self._migrate()
 
     # ------------------------------------------------------------------ lifecycle
     def close(self) -> None:
