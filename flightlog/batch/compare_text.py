@@ -7,18 +7,13 @@ from typing import Any, Sequence
 
 from evaluation.compare import MIN_TEST_SIZE
 from flightlog.batch.comparison import MAX_PARAM_ROWS, cells_of, format_p, shown_param_differences
+from flightlog.numfmt import significant
 
 
 def _f(value: Any, digits: int = 4) -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "-"
-    v = float(value)
-    if v == 0:
-        return "0"
-    mag = math.floor(math.log10(abs(v)))
-    if mag >= 6 or mag < -3:
-        return f"{v:.{digits - 1}e}"
-    return f"{v:.{max(digits - 1 - mag, 0)}f}"
+    return significant(value, digits, smallest_fixed_exponent=-3)
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]], right: Sequence[bool]) -> list[str]:

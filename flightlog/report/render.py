@@ -13,6 +13,8 @@ from importlib import resources
 
 import jinja2
 
+from flightlog.numfmt import significant
+
 TEMPLATE_PACKAGE = "templates"
 PAGE = "report.html"
 
@@ -48,14 +50,7 @@ def fmt_num(value, digits: int = 4) -> str:
         return "\u2014"
     if isinstance(value, int):
         return f"{value:,}"
-    v = float(value)
-    if v == 0:
-        return "0"
-    magnitude = math.floor(math.log10(abs(v)))
-    if magnitude >= 6 or magnitude < -4:
-        return f"{v:.{max(digits - 1, 0)}e}"
-    decimals = max(digits - 1 - magnitude, 0)
-    return f"{v:.{decimals}f}"
+    return significant(value, digits)
 
 
 def fmt_fixed(value, decimals: int) -> str:
