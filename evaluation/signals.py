@@ -525,7 +525,12 @@ def activity_exclusions(log: FlightLog, spec: PairSpec, params: SignalParameters
     return out
 
 
-def _in_intervals(time_s: np.ndarray, intervals: Sequence[Interval]) -> np.ndarray:
+def in_intervals(time_s: np.ndarray, intervals: Sequence) -> np.ndarray:
+    """Mask of the sorted times (s) inside any half-open ``[start_s, end_s)`` interval.
+
+    ``intervals`` are anything with ``start_s`` and ``end_s`` (s): :class:`Interval`, flights,
+    phases.
+    """
     hit = np.zeros(time_s.shape, dtype=bool)
     for iv in intervals:
         lo = np.searchsorted(time_s, iv.start_s, side="left")
@@ -577,7 +582,7 @@ def extract(log: FlightLog, spec: PairSpec, params: SignalParameters = DEFAULT_S
     log_end = log.time_range_s[1] if log_end_s is None else log_end_s
     t_end = max(float(td[-1]), log_end if np.isfinite(log_end) else -np.inf) if td.size else None
     inactive = activity_exclusions(log, spec, params, end_s=t_end)
-    valid = finite & gap_ok & ~_in_intervals(td, inactive)
+    valid = finite & gap_ok & ~in_intervals(td, inactive)
     return SignalPair(spec=spec, time_s=td, desired=des, actual=act, valid=valid,
                       excluded=_merge(intervals + inactive), nominal_dt_s=dt)
 

@@ -37,7 +37,7 @@ import pandas as pd
 from evaluation.document import Evaluation, FlightEvaluation, PhaseEvaluation, evaluate
 from evaluation.metrics import window_metrics
 from evaluation.phases import Flight, Phase
-from evaluation.signals import SignalPair, discover, extract, signal_pairs, wrap_deg
+from evaluation.signals import SignalPair, discover, extract, in_intervals, signal_pairs, wrap_deg
 from flightlog.errors import MissingMessageError, UsageError
 from flightlog.log import FlightLog
 from replay.controllers.base import (
@@ -531,14 +531,6 @@ def _evaluate_over(log: FlightLog, pairs: dict[str, SignalPair], flights: Sequen
     return tuple(out)
 
 
-def _inside(time_s: np.ndarray, intervals: Sequence[tuple[float, float]]) -> np.ndarray:
-    """Mask of the times (s) inside any of the half-open ``[start, end)`` intervals (s)."""
-    hit = np.zeros(time_s.shape, dtype=bool)
-    for lo, hi in intervals:
-        hit |= (time_s >= lo) & (time_s < hi)
-    return hit
-
-
 def _simulated_at(sim: SignalPair, time_s: np.ndarray, window_s: tuple[float, float]) -> np.ndarray | None:
     """The simulated actual of one window interpolated at ``time_s`` (s; all inside the window).
 
@@ -577,12 +569,11 @@ def fidelity(recorded: dict[str, SignalPair], simulated: dict[str, SignalPair], 
         when no sample counts).
     """
     out = {}
-    flight_spans = [(f.start_s, f.end_s) for f in flights]
     for axis in FIDELITY_AXES:
         rec, sim = recorded.get(axis), simulated.get(axis)
         if rec is None or sim is None:
             continue
-        use = _inside(rec.time_s, flight_spans) & rec.valid & np.isfinite(rec.actual)
+        use = in_intervals(rec.time_s, flights) & rec.valid & np.isfinite(rec.actual)
         diffs = []
         for lo, hi in windows_s:
             here = use & (rec.time_s >= lo) & (rec.time_s <= hi)
