@@ -10,7 +10,7 @@ import math
 import sys
 from pathlib import Path
 
-from flightlog.commands.replay import format_windows
+from replay.describe import format_windows
 
 AXES = ("x", "y", "z", "alt", "roll", "pitch", "yaw")
 

@@ -41,23 +41,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def format_windows(windows_s) -> str:
-    """``window 12.0-80.5`` or ``windows 12.0-80.5, 200.0-260.1`` (seconds since boot, no unit)."""
-    spans = ", ".join(f"{lo:.1f}-{hi:.1f}" for lo, hi in windows_s)
-    return ("window " if len(windows_s) == 1 else "windows ") + spans
-
-
 def format_replay(result) -> str:
     """The terminal report: one block of tables per run."""
     from evaluation.tables import flight_tables
+    from replay.describe import format_disturbances, format_windows
 
     lines = [f"{result.log.source.path}: replay in {result.mode} mode"
              + (f" (asked for {result.requested_mode})" if result.mode != result.requested_mode else ""),
              f"vehicle: {result.vehicle.name}, {result.vehicle.frame}, {result.vehicle.mass_kg:g} kg; "
              f"{format_windows(result.windows_s)} s since boot",
-             "disturbances: " + (", ".join(m.get("kind", "?") for m in result.disturbances["members"])
-                                 + f" (seed {result.seed})" if result.disturbances
-                                 else "none (the simulated runs fly in still air; see --disturbance)")]
+             "disturbances: " + (format_disturbances(result.disturbances, result.seed)
+                                 or "none (the simulated runs fly in still air; see --disturbance)")]
     blocks = [("recorded", result.recorded, None)] + [(run.name, run.evaluation, run.fidelity) for run in result.runs]
     for name, evaluation, fid in blocks:
         lines.append("")

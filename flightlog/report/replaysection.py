@@ -12,6 +12,7 @@ import numpy as np
 
 from flightlog.report import figures as fig
 from flightlog.report.decimate import break_gaps, minmax_decimate
+from replay.describe import format_disturbances, format_windows
 
 #: axes compared (paper axes first); others in the document are listed after these
 COMPARE_AXES = ("x", "y", "z", "alt", "roll", "pitch", "yaw")
@@ -47,9 +48,8 @@ def section(inputs, doc_flights: list[dict], figures: bool) -> dict:
     out["lead"] = (f"Replay mode: {doc.get('mode', 'unknown')}. The logged setpoints were flown again through "
                    f"{', '.join(n for n in names if n != 'recorded') or 'no controller'} on the simulated vehicle; "
                    "'recorded' is the real flight. Disturbances of the simulated runs: "
-                   + (", ".join(str(m.get("kind", "?")) for m in doc["disturbances"].get("members", []))
-                      + f" (seed {doc.get('seed')})" if doc.get("disturbances")
-                      else "none (still air: pass --disturbance to add chimney flow, wind, random torques)")
+                   + (format_disturbances(doc.get("disturbances"), doc.get("seed"))
+                      or "none (still air: pass --disturbance to add chimney flow, wind, random torques)")
                    + "." + _windows_sentence(doc.get("windows_s") or []))
     out["remarks"] = [str(i.get("message", "")) for i in doc.get("issues", []) if i.get("kind") == "replay"]
     # fidelity: RMSE of simulated vs recorded actual, per run and axis
@@ -101,8 +101,6 @@ def section(inputs, doc_flights: list[dict], figures: bool) -> dict:
 
 def _windows_sentence(windows_s: list) -> str:
     """A sentence naming the simulated windows (s since boot), "" when there are none."""
-    from flightlog.commands.replay import format_windows
-
     if not windows_s:
         return ""
     return (" Each flight was simulated on its own from the recorded state, with fresh controller state "
