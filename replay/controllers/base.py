@@ -109,6 +109,36 @@ class Controller(Protocol):
     def describe(self) -> dict: ...
 
 
+class CompiledController:
+    """The Python side both controllers share: a compiled step kernel
+    ``_kernel(gains, memory, measurement, reference, dt_s, out)`` over float64 arrays.
+
+    A subclass sets ``vehicle`` and ``gains``, then calls ``super().__init__()``; it provides
+    ``_pack()`` (its gains as the kernel's float64 array) and ``_kernel`` (a staticmethod).
+    """
+
+    _kernel: ClassVar
+
+    def __init__(self) -> None:
+        self._packed = self._pack()
+        self._mem = np.zeros(MEM_SIZE)
+        self._out = np.zeros(O_SIZE)
+
+    def _pack(self) -> np.ndarray:  # pragma: no cover - every subclass has its own
+        raise NotImplementedError
+
+    def packed_gains(self) -> np.ndarray:
+        return self._packed.copy()
+
+    def reset(self) -> None:
+        self._mem[:] = 0.0
+
+    def step(self, dt_s: float, measurement: np.ndarray, reference: np.ndarray) -> ControlOutput:
+        self._kernel(self._packed, self._mem, measurement, reference, float(dt_s), self._out)
+        values = self._out.copy()
+        return ControlOutput(float(values[O_THRUST]), values[O_TAU_X:O_TAU_Z + 1].copy(), values)
+
+
 def torque_per_unit_output(vehicle: VehicleParams) -> np.ndarray:
     """Body torque (N m) for a normalised roll/pitch/yaw output of 1, ArduPilot-style.
 

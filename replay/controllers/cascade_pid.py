@@ -26,10 +26,10 @@ import numpy as np
 from numba import njit
 
 from replay.controllers.base import (
-    KERNEL_CASCADE_PID, M_ACC, MEM_SIZE, MODE_ALTITUDE, MODE_IDLE, MODE_POSITION, O_AD_T, O_AE_T,
-    O_AN_T, O_OUT_ROLL, O_PITCH_D, O_RATE_P_D, O_ROLL_D, O_SIZE, O_TAU_X, O_TAU_Z, O_THROTTLE,
-    O_THRUST, O_VD_T, O_VE_T, O_VN_T, O_YAW_D, R_AD, R_AN, R_MODE, R_PD, R_PN, R_PITCH, R_ROLL,
-    R_THROTTLE, R_VD, R_VN, R_YAW, ControlOutput, idle_output, torque_per_unit_output,
+    KERNEL_CASCADE_PID, M_ACC, MODE_ALTITUDE, MODE_IDLE, MODE_POSITION, O_AD_T, O_AE_T, O_AN_T,
+    O_OUT_ROLL, O_PITCH_D, O_RATE_P_D, O_ROLL_D, O_TAU_X, O_THROTTLE, O_THRUST, O_VD_T, O_VE_T,
+    O_VN_T, O_YAW_D, R_AD, R_AN, R_MODE, R_PD, R_PN, R_PITCH, R_ROLL, R_THROTTLE, R_VD, R_VN, R_YAW,
+    CompiledController, idle_output, torque_per_unit_output,
 )
 from replay.plant import S_PD, S_PN, S_ROLL, S_ROLL_RATE, S_VD, S_VN
 from replay.vehicle import GRAVITY_MPS2, VehicleParams
@@ -363,7 +363,7 @@ def cascade_step(g, mem, meas, ref, dt, out):
     out[O_THRUST] = throttle * g[K_TFULL]
 
 
-class CascadePID:
+class CascadePID(CompiledController):
     """ArduPilot-structured cascade PID controller.
 
     Parameters
@@ -376,14 +376,13 @@ class CascadePID:
 
     name: ClassVar[str] = "cascade_pid"
     kernel_id: ClassVar[int] = KERNEL_CASCADE_PID
+    _kernel = staticmethod(cascade_step)
 
     def __init__(self, vehicle: VehicleParams, gains: CascadeGains | None = None):
         self.vehicle = vehicle
         # ArduPilot learns MOT_THST_HOVER in flight; without a log value use the vehicle's own
         self.gains = gains or CascadeGains(thr_hover=vehicle.hover_throttle)
-        self._packed = self._pack()
-        self._mem = np.zeros(MEM_SIZE)
-        self._out = np.zeros(O_SIZE)
+        super().__init__()
 
     @classmethod
     def from_log_params(cls, vehicle: VehicleParams, params: Mapping[str, float]) -> "CascadePID":
@@ -430,17 +429,6 @@ class CascadePID:
         g[K_G] = GRAVITY_MPS2
         g[K_TAU_UNIT:K_TAU_UNIT + 3] = torque_per_unit_output(v)
         return g
-
-    def packed_gains(self) -> np.ndarray:
-        return self._packed.copy()
-
-    def reset(self) -> None:
-        self._mem[:] = 0.0
-
-    def step(self, dt_s: float, measurement: np.ndarray, reference: np.ndarray) -> ControlOutput:
-        cascade_step(self._packed, self._mem, measurement, reference, float(dt_s), self._out)
-        values = self._out.copy()
-        return ControlOutput(float(values[O_THRUST]), values[O_TAU_X:O_TAU_Z + 1].copy(), values)
 
     def describe(self) -> dict:
         return {"controller": self.name, "gains": asdict(self.gains)}

@@ -29,11 +29,10 @@ import numpy as np
 from numba import njit
 
 from replay.controllers.base import (
-    KERNEL_HYBRID_ABS, MEM_SIZE, MODE_ALTITUDE, MODE_IDLE, MODE_POSITION,
-    O_AD_T, O_AE_T, O_AN_T, O_DHAT, O_OUT_ROLL, O_RATE_P_D,
-    O_RATE_Q_D, O_RATE_R_D, O_ROLL_D, O_SIZE, O_TAU_X, O_TAU_Z, O_THROTTLE, O_THRUST,
-    O_VD_T, O_VE_T, O_VN_T, R_AN, R_MODE, R_PITCH, R_PN, R_ROLL,
-    R_THROTTLE, R_VD, R_VE, R_VN, R_YAW, ControlOutput, idle_output, torque_per_unit_output,
+    KERNEL_HYBRID_ABS, MODE_ALTITUDE, MODE_IDLE, MODE_POSITION, O_AD_T, O_AE_T, O_AN_T, O_DHAT,
+    O_OUT_ROLL, O_RATE_P_D, O_RATE_Q_D, O_RATE_R_D, O_ROLL_D, O_TAU_X, O_THROTTLE, O_THRUST, O_VD_T,
+    O_VE_T, O_VN_T, R_AN, R_MODE, R_PITCH, R_PN, R_ROLL, R_THROTTLE, R_VD, R_VE, R_VN, R_YAW,
+    CompiledController, idle_output, torque_per_unit_output,
 )
 from replay.plant import S_PN, S_ROLL, S_ROLL_RATE, S_VN, S_W0
 from replay.vehicle import GRAVITY_MPS2, MAX_MOTORS, VehicleParams
@@ -282,7 +281,7 @@ def hybrid_step(g, mem, meas, ref, dt, out):
     out[O_VD_T] = ref[R_VD]
 
 
-class HybridABS:
+class HybridABS(CompiledController):
     """Adaptive backstepping attitude + PID position controller (the paper's, corrected).
 
     Parameters
@@ -295,13 +294,12 @@ class HybridABS:
 
     name: ClassVar[str] = "hybrid"
     kernel_id: ClassVar[int] = KERNEL_HYBRID_ABS
+    _kernel = staticmethod(hybrid_step)
 
     def __init__(self, vehicle: VehicleParams, gains: HybridGains | None = None):
         self.vehicle = vehicle
         self.gains = gains or HybridGains()
-        self._packed = self._pack()
-        self._mem = np.zeros(MEM_SIZE)
-        self._out = np.zeros(O_SIZE)
+        super().__init__()
 
     def _pack(self) -> np.ndarray:
         v, k = self.vehicle, self.gains
@@ -330,17 +328,6 @@ class HybridABS:
         g[G_TAU_UNIT:G_TAU_UNIT + 3] = torque_per_unit_output(v)
         g[G_TFULL] = v.max_thrust_n
         return g
-
-    def packed_gains(self) -> np.ndarray:
-        return self._packed.copy()
-
-    def reset(self) -> None:
-        self._mem[:] = 0.0
-
-    def step(self, dt_s: float, measurement: np.ndarray, reference: np.ndarray) -> ControlOutput:
-        hybrid_step(self._packed, self._mem, measurement, reference, float(dt_s), self._out)
-        values = self._out.copy()
-        return ControlOutput(float(values[O_THRUST]), values[O_TAU_X:O_TAU_Z + 1].copy(), values)
 
     @property
     def memory(self) -> np.ndarray:
