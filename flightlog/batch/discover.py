@@ -85,7 +85,8 @@ def discover_logs(paths: Iterable[str | os.PathLike]) -> Discovery:
     logs: list[FoundLog] = []
     rejected: list[Rejected] = []
     seen: set[str] = set()
-    passed_over: set[str] = set()
+    passed_over: set[str] = set()  # files met in directories that are not logs
+    ignored: set[str] = set()  # those of them not named like logs
     for raw in paths:
         path = Path(raw)
         if not path.exists():
@@ -107,6 +108,8 @@ def discover_logs(paths: Iterable[str | os.PathLike]) -> Discovery:
                     passed_over.add(key)
                     if file.suffix.lower() in LOG_SUFFIXES:
                         rejected.append(Rejected(str(file), f"{reason} (named like a log)"))
+                    else:
+                        ignored.add(key)
                     continue
                 seen.add(key)
                 logs.append(FoundLog(str(file), fmt))
@@ -123,5 +126,4 @@ def discover_logs(paths: Iterable[str | os.PathLike]) -> Discovery:
             continue
         seen.add(key)
         logs.append(FoundLog(str(path), fmt))
-    named_like_logs = {str(Path(r.path).resolve()) for r in rejected}
-    return Discovery(tuple(logs), tuple(rejected), len(passed_over - named_like_logs))
+    return Discovery(tuple(logs), tuple(rejected), len(ignored))
