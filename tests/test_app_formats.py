@@ -13,7 +13,7 @@ from flightlog.app.batch import ResultStore
 from flightlog.app.cli import main
 from flightlog.app.report import make_report
 
-from helpers import section, write_synthetic_flight, write_synthetic_tlog, write_text_log
+from helpers import figure_count, section, write_synthetic_flight, write_synthetic_tlog, write_text_log
 
 pytest.importorskip("pymavlink.dialects.v20.ardupilotmega")
 
@@ -51,7 +51,7 @@ def test_report_on_each_format(logs, fmt):
     assert roll["mean_abs_error"] == pytest.approx(0.446, abs=0.05) and roll["n"] > 100
     html = report.html
     assert log.source.sha256 in html and "ArduCopter V4.5.7 (2a3dc4b7)" in html
-    assert 'data-table="table3"' in section(html, "flight-1") and html.count("data:image/png;base64,") >= 4
+    assert 'data-table="table3"' in section(html, "flight-1") and figure_count(html) >= 4
 
 
 @pytest.mark.parametrize("fmt", ["text", "tlog"])

@@ -13,9 +13,12 @@ from importlib import resources
 import jinja2
 
 from flightlog.app import numfmt
+from flightlog.app.report.payload import script_markup
+from flightlog.app.report.templatecache import bytecode_cache
 
 TEMPLATE_PACKAGE = "flightlog.templates"
 PAGE = "report.html"
+SCRIPT = "report.js"
 
 
 class _PackageLoader(jinja2.BaseLoader):
@@ -45,9 +48,11 @@ def _num_filter(value, digits: int | None = None) -> str:
 
 @lru_cache(maxsize=1)
 def environment() -> jinja2.Environment:
-    """The report's jinja2 environment (autoescape on, StrictUndefined, package loader)."""
+    """The report's jinja2 environment (autoescape on, StrictUndefined, package loader; compiled
+    templates kept in this user's cache, :mod:`~flightlog.app.report.templatecache`)."""
     env = jinja2.Environment(
         loader=_PackageLoader(TEMPLATE_PACKAGE),
+        bytecode_cache=bytecode_cache(),
         autoescape=True,
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,
@@ -55,10 +60,17 @@ def environment() -> jinja2.Environment:
     )
     env.filters["num"] = _num_filter
     env.filters["pct"] = numfmt.percent
+    env.filters["short"] = numfmt.short
     env.filters["raw"] = numfmt.exact
     return env
 
 
+@lru_cache(maxsize=1)
+def page_script() -> str:
+    """The page's own JavaScript (``templates/report.js``), safe inside a ``<script>`` element."""
+    return script_markup((resources.files(TEMPLATE_PACKAGE) / SCRIPT).read_text(encoding="utf-8"))
+
+
 def render(context: dict) -> str:
     """The report page for ``context`` as one self-contained HTML string."""
-    return environment().get_template(PAGE).render(**context)
+    return environment().get_template(PAGE).render(**context, script=page_script())
