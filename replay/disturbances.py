@@ -31,10 +31,10 @@ from dataclasses import asdict, dataclass, field
 from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
+
 from flightlog.jit import njit
 
 from flightlog.errors import UsageError
-from flightlog.replay.disturbance_help import SPEC_HELP  # noqa: F401 - re-exported
 from flightlog.replay.plant import E_FORCE, E_SIZE, E_THRUST_SCALE, E_TORQUE, E_WIND
 
 

@@ -4,6 +4,8 @@
 loads numpy, pandas or numba; the modules that act on these names re-export them.
 """
 
+from flightlog.replay.names import spelling_table
+
 #: ``export --format``
 EXPORT_FORMATS = ("csv", "parquet")
 
@@ -14,5 +16,5 @@ GROUP_BY = ("firmware", "gains", "params", "label", "dir", "run", "tuning", "rob
 STATISTICS = ("mean_abs_error", "std_error", "percent_of_mean_actual", "bias", "rmse",
               "max_abs_error", "p95_abs_error")
 
-#: ``--replay`` run names (CLI spelling -> stored run name)
-REPLAY_RUNS = {"hybrid": "hybrid", "cascade-pid": "cascade_pid", "cascade_pid": "cascade_pid"}
+#: ``--replay`` run names (CLI spelling -> stored run name), from the replay's controller table
+REPLAY_RUNS = spelling_table()

@@ -28,7 +28,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, default=1500.0, metavar="S",
                    help="mission length from arming to the end of landing, s (default 1500; at least 180)")
     p.add_argument("--controller", default="hybrid", metavar="NAME",
-                   help="hybrid (adaptive backstepping + PID, default) or cascade-pid (ArduPilot structure)")
+                   help="hybrid (adaptive backstepping + PID, default), cascade-pid (ArduPilot structure, "
+                        "4.5 defaults) or as-flown (ArduPilot's controllers with input shaping and feed-forward)")
     p.add_argument("--vehicle", metavar="FILE.toml|PRESET",
                    help="vehicle TOML file or preset name (default penstock-quad)")
     p.add_argument("--disturbance", metavar="SPEC",
@@ -56,11 +57,14 @@ def load_vehicle_arg(text: str | None):
 
 def run(args: argparse.Namespace) -> int:
     from flightlog.replay.disturbances import parse_spec
-    from flightlog.replay.mission import CONTROLLER_NAMES, fly, truth_path, write_mission
+    from flightlog.replay.mission import fly, truth_path, write_mission
+    from flightlog.replay.registry import canonical_name
     from flightlog.replay.scenarios import scenario
 
-    if args.controller.strip().lower() not in CONTROLLER_NAMES:
-        raise UsageError(f"--controller: unknown controller {args.controller!r}; known: hybrid, cascade-pid")
+    try:
+        canonical_name(args.controller)
+    except UsageError as exc:
+        raise UsageError(f"--controller: {exc}") from None
     if not args.rate > 0:
         raise UsageError("--rate must be positive")
     kwargs = {}
