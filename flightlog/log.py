@@ -12,7 +12,7 @@ before them in the file, as pymavlink does.
 
 from __future__ import annotations
 
-import hashlib
+import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -21,7 +21,11 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
-from flightlog.ardupilot import Firmware  # noqa: F401  (part of the model; defined with the version parsing)
+from flightlog.ardupilot import Firmware, generation_unit  # noqa: F401  (Firmware: part of the model)
+from flightlog.arming import armed_intervals
+from flightlog.errors import MissingMessageError, UnitsWarning
+from flightlog.fileio import file_sha256
+from flightlog.formats.dfformat import builtin_scale
 
 # Parse-issue kinds (ParseIssue.kind). Kept as plain strings so JSON stays readable.
 ISSUE_CORRUPT = "corrupt_bytes"  # bytes that are no record, skipped while resynchronising
@@ -31,9 +35,23 @@ ISSUE_TRUNCATED = "truncated_tail"  # the last record is cut short
 ISSUE_BAD_FORMAT = "bad_format"  # an FMT record that cannot be used
 ISSUE_BAD_LINE = "bad_line"  # text log line that cannot be parsed
 ISSUE_BAD_PACKET = "bad_packet"  # tlog packet with a bad CRC / unknown id
-ISSUE_TIME = "time"  # time base problems (jumps backwards, no time column)
+ISSUE_TIME = "time"  # time base problems (jumps backwards, stamps out of line, no time column)
 ISSUE_LOGGING_GAP = "logging_gap"  # no record for far longer than the log's own record interval
+ISSUE_SUSPECT = "suspect_record"  # a record read next to damage whose values may be damaged
+ISSUE_BLANK_TAIL = "blank_tail"  # the file ends in a long run of 0x00 / 0xFF, left unread
 ISSUE_NOTE = "note"  # anything else worth telling the user
+
+
+#: kinds whose ``(offset, length)`` is a run of bytes not read as records (a ``note`` with a
+#: length is one too: padding after the last record, text before the first FMT line). The other
+#: kinds point at records (``bad_format``, ``suspect_record``) or at no bytes (``time``).
+SKIPPED_KINDS = frozenset({ISSUE_CORRUPT, ISSUE_ZERO_BLOCK, ISSUE_UNKNOWN_TYPE, ISSUE_TRUNCATED, ISSUE_BLANK_TAIL,
+                           ISSUE_NOTE})
+
+
+def skipped_bytes(issues) -> int:
+    """Bytes the reader skipped, from ``issues``: with the records' bytes, the file's size."""
+    return sum(i.length for i in issues if i.kind in SKIPPED_KINDS and i.offset is not None)
 
 
 @dataclass(frozen=True)
@@ -98,12 +116,22 @@ class MessageFormat:
 
 @dataclass(frozen=True)
 class ParsedLog:
-    """What a format reader returns: frames in file order plus formats and issues."""
+    """What a format reader returns: frames in file order plus formats and issues.
+
+    ``preamble`` holds text lines before the first record that are no records (a text log's
+    banner, e.g. ``ArduCopter V3.0.1``, written before its first FMT line).
+    """
 
     messages: dict[str, pd.DataFrame]
     formats: dict[str, MessageFormat]
     issues: list[ParseIssue]
     format: str  # "dataflash" | "text" | "tlog"
+    preamble: tuple[str, ...] = ()
+
+    def __repr__(self) -> str:
+        rows = sum(len(f) for f in self.messages.values())
+        return (f"ParsedLog({self.format}: {len(self.messages)} message types, {rows:,} rows, "
+                f"{len(self.issues)} issue(s))")
 
 
 @dataclass(frozen=True)
@@ -165,11 +193,7 @@ class SourceInfo:
 
     @cached_property
     def sha256(self) -> str:
-        digest = hashlib.sha256()
-        with open(self.path, "rb") as handle:
-            for chunk in iter(lambda: handle.read(1 << 22), b""):
-                digest.update(chunk)
-        return digest.hexdigest()
+        return file_sha256(self.path)
 
     def to_dict(self) -> dict:
         return {"path": self.path, "name": Path(self.path).name, "format": self.format,
@@ -197,6 +221,29 @@ class FlightLog:
     vehicle: str = "unknown"
     firmware: Firmware | None = None
 
+    def __repr__(self) -> str:
+        """A few lines, like pandas: file, firmware, time span, messages, model counts, issues."""
+        rows = {name: len(frame) for name, frame in self.messages.items()}
+        biggest = sorted((n for n in rows if rows[n]), key=lambda n: (-rows[n], n))
+        shown = ", ".join(f"{n} {rows[n]:,}" for n in biggest[:6]) + (", ..." if len(biggest) > 6 else "")
+        lo, hi = self.time_range_s
+        span = "no timed record" if not np.isfinite(lo) else f"{lo:.1f} .. {hi:.1f} s since boot ({hi - lo:.1f} s)"
+        kinds: dict[str, int] = {}
+        for issue in self.issues:
+            kinds[issue.kind] = kinds.get(issue.kind, 0) + 1
+        issue_text = ", ".join(f"{k} {v}" for k, v in sorted(kinds.items(), key=lambda kv: (-kv[1], kv[0])))
+        firmware = self.firmware.string if self.firmware is not None else "unknown firmware"
+        lines = [
+            f"FlightLog({Path(self.source.path).name!r}, {self.source.format}, {self.source.size_bytes:,} bytes)",
+            f"  vehicle   {self.vehicle}, {firmware}",
+            f"  time      {span}",
+            f"  messages  {len(rows)} types, {sum(rows.values()):,} rows" + (f": {shown}" if shown else ""),
+            f"  model     {len(self.params)} params, {len(self.modes)} modes, {len(self.events)} events, "
+            f"{len(self.arming)} arming changes, {len(self.texts)} texts",
+            f"  issues    {len(self.issues)}" + (f" ({issue_text})" if issue_text else ""),
+        ]
+        return "\n".join(lines)
+
     # ----------------------------------------------------------------- access
     def __contains__(self, name: str) -> bool:
         return name in self.messages
@@ -206,16 +253,36 @@ class FlightLog:
         frame = self.messages.get(name)
         return frame is not None and len(frame) > 0 and all(c in frame.columns for c in columns)
 
-    def units(self, name: str) -> dict[str, str]:
-        """Unit label per column of message ``name`` (empty dict when unknown)."""
+    def _format_of(self, name: str) -> MessageFormat | None:
+        """The format of ``name``; :class:`~flightlog.errors.MissingMessageError` when the log
+        has no such message at all."""
         fmt = self.formats.get(name)
+        if fmt is None and name not in self.messages:
+            raise MissingMessageError(name, set(self.formats) | set(self.messages), f"{self.source.path}: {name}")
+        return fmt
+
+    def units(self, name: str) -> dict[str, str]:
+        """Unit label per column of message ``name``; empty when the log gives it none (no FMTU).
+
+        Raises
+        ------
+        flightlog.errors.MissingMessageError
+            The log has no message ``name``.
+        """
+        fmt = self._format_of(name)
         if fmt is None or not fmt.units:
             return {}
         return dict(zip(fmt.columns, fmt.units))
 
     def multipliers(self, name: str) -> dict[str, float | None]:
-        """FMTU multiplier per column (applies to the raw stored value)."""
-        fmt = self.formats.get(name)
+        """FMTU multiplier per column (applies to the raw stored value); empty without FMTU.
+
+        Raises
+        ------
+        flightlog.errors.MissingMessageError
+            The log has no message ``name``.
+        """
+        fmt = self._format_of(name)
         if fmt is None or not fmt.multipliers:
             return {}
         return dict(zip(fmt.columns, fmt.multipliers))
@@ -232,9 +299,13 @@ class FlightLog:
         column for this firmware, the values are returned as logged with a
         :class:`~flightlog.errors.UnitsWarning`.
         """
-        from flightlog.formats.dfformat import builtin_scale
-
-        values = self.messages[name][column].to_numpy(dtype=np.float64)
+        frame = self.messages.get(name)
+        if frame is None:
+            raise MissingMessageError(name, self.messages, f"{self.source.path}: {name}.{column}")
+        if column not in frame.columns:
+            raise MissingMessageError(f"{name}.{column}", [f"{name}.{c}" for c in frame.columns],
+                                      f"{self.source.path}")
+        values = frame[column].to_numpy(dtype=np.float64)
         fmt = self.formats.get(name)
         if fmt is None or not fmt.multipliers or column not in fmt.columns:
             return self._si_by_generation(name, column, values)
@@ -248,11 +319,6 @@ class FlightLog:
         return values * mult
 
     def _si_by_generation(self, name: str, column: str, values: np.ndarray) -> np.ndarray:
-        import warnings
-
-        from flightlog.ardupilot import generation_unit
-        from flightlog.errors import UnitsWarning
-
         fw = self.firmware
         version = (fw.major, fw.minor) if fw is not None and fw.major is not None and fw.minor is not None else None
         row = generation_unit(version, name, column)
@@ -290,6 +356,4 @@ class FlightLog:
         for each end): a flight still armed at the end of the log ends at the log's last record;
         a disarm with no arm before it (the log began while armed) starts at the first record.
         """
-        from flightlog.arming import armed_intervals
-
         return [(iv.start_s, iv.end_s) for iv in armed_intervals(self)]

@@ -40,8 +40,9 @@ from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
+from flightlog.jit import njit
+
 from flightlog.errors import UsageError
-from flightlog.replay._kernel_cache import kernel
 from flightlog.replay.aero import (
     WALL_SUCTION_COEFF, gradient_torque_gains, hover_induced_velocity_mps, hover_rotor_thrust_n, image_rotor_gain,
     span_m, wall_suction_fraction,
@@ -149,7 +150,7 @@ class Disturbance(Protocol):
     def describe(self) -> dict: ...
 
 
-@kernel
+@njit(cache=True)
 def _ar1_inplace(values, a):
     """values[k] += a * values[k - 1] along axis 0 (a first-order recursive filter)."""
     for k in range(1, values.shape[0]):
@@ -509,13 +510,6 @@ def combine(series: list[DisturbanceSeries], n: int) -> DisturbanceSeries:
     return total
 
 
-SPEC_HELP = (
-    "comma-separated NAME[:VALUE][@DIR]: chimney:M_S (flow along the pipe, m/s, 15%% Dryden turbulence), "
-    "torque:NM (bounded random torque, |d|<=NM on roll and pitch, 0.4 NM on yaw), dryden:M_S[@FROM_DEG] (outdoor mean wind with "
-    "Dryden turbulence, blowing from FROM_DEG, default 270), ground (ground effect), recirc[:C] "
-    "(rotor-wash recirculation, intensity coefficient, default 1), walls (ceiling and wall effects in the pipe), none; "
-    "e.g. chimney:6.5,recirc,walls,ground"
-)
 
 
 def parse_spec(spec: str | None) -> DisturbanceSet:

@@ -71,6 +71,8 @@ VARIANTS = (("effectiveness", "low"), ("effectiveness", "high"), ("motor_time_co
 WARM_START_S = 0.5
 #: a run's output beyond this multiple of the recorded 99th percentile leaves the validated range
 EFFORT_MARGIN = 1.25
+#: ... when it is also above this (normalised output units; smaller efforts are not worth a warning)
+MIN_EFFORT_WARNING = 0.05
 
 
 # ----------------------------------------------------------------------------- results
@@ -84,9 +86,6 @@ class ReplayRun:
     ----------
     name : str
         Run name (``as_flown``, ``hybrid``, ``cascade_pid``).
-    role : str
-        ``self_replay`` (as_flown through the reconstructed disturbance), ``counterfactual``
-        (another controller through it), or ``still_air`` (no disturbance could be reconstructed).
     results : tuple of SimulationResult
         One per window.
     log : FlightLog
@@ -95,6 +94,9 @@ class ReplayRun:
         Metrics over the recorded flights and phases.
     fidelity : dict
         Over all flights, per axis (``flightlog.replay.fidelity.compare``).
+    role : str
+        ``self_replay`` (as_flown through the reconstructed disturbance), ``counterfactual``
+        (another controller through it), or ``still_air`` (no disturbance could be reconstructed).
     flight_fidelity : tuple of dict
         The same per recorded flight.
     output_fidelity, flight_output_fidelity : dict, tuple of dict
@@ -109,11 +111,11 @@ class ReplayRun:
     """
 
     name: str
-    role: str
     results: tuple[SimulationResult, ...]
     log: FlightLog
     evaluation: Evaluation
     fidelity: dict
+    role: str = "counterfactual"
     flight_fidelity: tuple[dict, ...] = ()
     output_fidelity: dict = field(default_factory=dict)
     flight_output_fidelity: tuple[dict, ...] = ()
@@ -384,7 +386,7 @@ def _effort_warnings(name: str, results: Sequence[SimulationResult], rec: Record
     for i, axis in enumerate(AXES):
         recorded = float(np.percentile(np.abs(rec.rate_outputs.values[inside, i]), 99))
         simulated = float(np.percentile(np.abs(out[:, i]), 99))
-        if recorded > 0 and simulated > EFFORT_MARGIN * recorded:
+        if simulated > max(EFFORT_MARGIN * recorded, MIN_EFFORT_WARNING):
             warnings.append(f"{name}: {axis} output reaches {simulated:.3g} (99th percentile of |u|) where the "
                             f"recording showed {recorded:.3g}: beyond the range the identified plant was validated on")
     if rec.throttle is not None:
@@ -573,7 +575,7 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
             variant_fids.append([compare(recorded.pairs, vpairs, w) for w in per_flight_windows])
         role = "still_air" if not can_reconstruct else ("self_replay" if name == "as_flown" else "counterfactual")
         warnings = _effort_warnings(ctrl.name, results, rec, all_windows) if role == "counterfactual" else []
-        runs.append(ReplayRun(ctrl.name, role, results, run_log, evaluation, aggregate(flight_fid), flight_fid,
+        runs.append(ReplayRun(ctrl.name, results, run_log, evaluation, aggregate(flight_fid), role, flight_fid,
                               _aggregate_outputs(flight_out), flight_out, _spread(flight_fid, variant_fids),
                               tuple(warnings), controller_gains(ctrl),
                               (tuned[name] if name in tuned else as_logged(ctrl)).to_dict()))

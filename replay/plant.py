@@ -38,7 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightlog.replay._kernel_cache import kernel
+from flightlog.jit import njit
+
 from flightlog.replay.vehicle import GRAVITY_MPS2, MAX_MOTORS, VehicleParams
 
 # ------------------------------------------------------------------ state layout
@@ -153,7 +154,7 @@ def initial_state(position_ned_m=(0.0, 0.0, 0.0), euler_rad=(0.0, 0.0, 0.0),
     return x
 
 
-@kernel
+@njit(cache=True)
 def ground_effect_factor(x, p):
     """Thrust multiplier near the ground (1 away from it)."""
     radius = p[P_GE_R]
@@ -169,7 +170,7 @@ def ground_effect_factor(x, p):
     return 1.0 / denom
 
 
-@kernel
+@njit(cache=True)
 def rotor_forces(x, ext, p, out):
     """Total thrust and body torques of the rotors: out = [T, tau_x, tau_y, tau_z, Omega_r]."""
     n = int(p[P_NMOT])
@@ -196,7 +197,7 @@ def rotor_forces(x, ext, p, out):
     out[4] = omega_r
 
 
-@kernel
+@njit(cache=True)
 def rotor_aero(x, ext, p, cphi, sphi, cth, sth, cpsi, spsi):
     """Rotor aerodynamics (module docstring): ``(F_n, F_e, F_d, M_x, M_y, inflow factor)``, the
     rotor-drag force NED (N), its moment plus the flapping moment about the body axes (N m) and
@@ -228,7 +229,7 @@ def rotor_aero(x, ext, p, cphi, sphi, cth, sth, cpsi, spsi):
             -p[P_AERO_MOMENT] * speed_sum * by, p[P_AERO_MOMENT] * speed_sum * bx, factor)
 
 
-@kernel
+@njit(cache=True)
 def derivative(x, wcmd, ext, p, dx, work):
     """dx = f(x) for the state layout ``S_*``; ``work`` is scratch of length >= 5."""
     rotor_forces(x, ext, p, work)
@@ -287,7 +288,7 @@ def derivative(x, wcmd, ext, p, dx, work):
             dx[S_W0 + i] = 0.0
 
 
-@kernel
+@njit(cache=True)
 def rk4_step(x, wcmd, ext, p, dt, scratch):
     """Advance ``x`` in place by ``dt`` seconds (classic RK4; ``scratch`` is (6, S_SIZE))."""
     k1 = scratch[0]
@@ -310,7 +311,7 @@ def rk4_step(x, wcmd, ext, p, dt, scratch):
         x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@kernel
+@njit(cache=True)
 def ground_contact(x, ext, p, work):
     """Apply the ground: returns 1.0 while resting on it, else 0.0 (``work`` scratch >= 5)."""
     if p[P_GROUND_ON] == 0.0 or x[S_PD] < p[P_GROUND_D]:
@@ -333,7 +334,7 @@ def ground_contact(x, ext, p, work):
     return 0.0
 
 
-@kernel
+@njit(cache=True)
 def body_rates(x, out):
     """Body angular rates (p, q, r) in rad/s from the Euler rates (the paper's eq. 3)."""
     phi = x[S_ROLL]

@@ -10,9 +10,10 @@ normalised), ``B`` the identified effectiveness, ``a`` the vehicle's rate dampin
 the motor lag. Per translational
 axis (NED)::
 
-    D(t) = a_rec - (g e3 - T(u_thr, rec) / m  R e3),   T / m = g lag(u_thr) / u_hover
+    D(t) = a_rec - (g e3 - T(u_thr, rec) / m  R e3 - K_f / m  v_rec),   T / m = g lag(u_thr) / u_hover
 
-with ``a_rec`` the derivative of the EKF velocity and ``u_thr`` the logged motor throttle. All
+with ``a_rec`` the derivative of the EKF velocity, ``u_thr`` the logged motor throttle and
+``K_f`` the simulated vehicle's drag (0 for an identified vehicle: its drag is part of ``D``). All
 signals are interpolated onto a :data:`GRID_HZ` grid *inside one gap-free span* (no
 differentiation or interpolation across a logging gap) and smoothed there with a zero-phase
 Gaussian of :data:`SMOOTH_SAMPLES` logged sample intervals, the same filter for every term, so
@@ -191,7 +192,7 @@ def reconstruct(rec: RecordedSignals, window_s: tuple[float, float], vehicle: Ve
         re3 = np.column_stack([np.cos(roll) * np.sin(pitch) * np.cos(yaw) + np.sin(roll) * np.sin(yaw),
                                np.cos(roll) * np.sin(pitch) * np.sin(yaw) - np.sin(roll) * np.cos(yaw),
                                np.cos(roll) * np.cos(pitch)])
-        model = -thrust[:, None] * re3
+        model = -thrust[:, None] * re3 - vel * (vehicle.drag_coeff_n_s_m / vehicle.mass_kg)
         model[:, 2] += GRAVITY_MPS2
         linear = acc - model
         sources.update({"velocity": rec.velocity.source, "throttle": rec.throttle.source})

@@ -34,7 +34,7 @@ from typing import ClassVar
 import numpy as np
 
 from flightlog.errors import UsageError
-from flightlog.replay._kernel_cache import kernel
+from flightlog.jit import njit
 from flightlog.replay.controllers.base import M_ACC, M_SIZE
 from flightlog.replay.disturbances import ou_process
 from flightlog.replay.plant import S_PN, S_ROLL, S_ROLL_RATE, S_VN
@@ -202,7 +202,7 @@ def sensor_model(name: str) -> SensorModel:
         raise UsageError(f"unknown sensor model {name!r}; known: {', '.join(SENSOR_MODELS)}") from None
 
 
-@kernel
+@njit(cache=True)
 def sense(k, meas, sensor, err, smem, ring):
     """Turn the true measurement ``meas`` of step ``k`` into the estimate, in place (module
     docstring). ``err`` is the step's error row (``SE_*``), ``smem`` the loop memory (``SM_*``),

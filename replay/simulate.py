@@ -20,7 +20,8 @@ from typing import Protocol
 
 import numpy as np
 
-from flightlog.replay._kernel_cache import kernel
+from flightlog.jit import njit
+
 from flightlog.replay.controllers.base import (
     KERNEL_AS_FLOWN, KERNEL_CASCADE_PID, KERNEL_HYBRID_ABS, M_ACC, M_SIZE, MEM_SIZE, MODE_IDLE, O_SIZE, O_TAU_X,
     O_TAU_Y, O_TAU_Z, O_THRUST, R_MODE, R_SIZE, R_YAW, Controller,
@@ -164,7 +165,7 @@ class SimulationResult:
         return self.records[:, REC_SENSED:REC_SENSED + SENSED_SIZE]
 
 
-@kernel
+@njit(cache=True)
 def _controller_step(kind, gains, mem, meas, ref, dt, out):
     if kind == KERNEL_HYBRID_ABS:
         hybrid_step(gains, mem, meas, ref, dt, out)
@@ -179,7 +180,7 @@ _ST_CONTACT, _ST_AIRBORNE, _ST_ROW = 0, 1, 2
 _ST_SIZE = 3
 
 
-@kernel(inline=True)
+@njit(cache=True, inline="always")
 def _sense(k, x, acc, refs, armed, meas, ref, sensor, sens_err, ext_every, smem, ring):
     """Step ``k``'s controller inputs: the measurement (state + acceleration, through the sensor
     model when there is one) and the reference (idle while disarmed). Returns whether the motors
@@ -198,7 +199,7 @@ def _sense(k, x, acc, refs, armed, meas, ref, sensor, sens_err, ext_every, smem,
     return is_armed
 
 
-@kernel(inline=True)
+@njit(cache=True, inline="always")
 def _advance(k, is_armed, out, x, acc, time_s, exts, ext_every, plant, dt, record_every, rec, status, events,
              wcmd, mix_work, scratch, v_prev, meas):
     """The rest of step ``k`` after the controller produced ``out``: mix, record, integrate the
@@ -245,7 +246,7 @@ def _advance(k, is_armed, out, x, acc, time_s, exts, ext_every, plant, dt, recor
             events[1] = k + 1
 
 
-@kernel
+@njit(cache=True)
 def _start(x, exts, plant, status, events, scratch):
     """Loop status before the first step (the ground applied to the initial state)."""
     status[_ST_CONTACT] = ground_contact(x, exts[0], plant, scratch[5])
@@ -272,7 +273,7 @@ class _Buffers:
         self.ring = np.zeros((ring_depth, M_SIZE))
 
 
-@kernel
+@njit(cache=True)
 def run_loop(kind, gains, mem, plant, x0, time_s, refs, exts, ext_every, armed, dt, record_every, rec, events,
              sensor, sens_err, ring_depth):
     """The whole closed loop over ``len(time_s)`` steps (see module docstring).

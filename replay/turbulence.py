@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightlog.replay._kernel_cache import kernel
+from flightlog.jit import njit
 
 #: warm-up discarded before the returned samples, in correlation times
 WARMUP_CORRELATION_TIMES = 10.0
@@ -87,14 +87,14 @@ def roll_rate_sigma(params: DrydenParameters) -> float:
     return sw * math.sqrt(0.8 * (math.pi * lw / (4.0 * b)) ** (1.0 / 3.0) * math.pi**2 / (8.0 * b * lw))
 
 
-@kernel
+@njit(cache=True)
 def _ou_inplace(values, a, b):
     """values[k] = a values[k-1] + b values[k] (values holds white noise; values[0] kept)."""
     for k in range(1, values.shape[0]):
         values[k] = a * values[k - 1] + b * values[k]
 
 
-@kernel
+@njit(cache=True)
 def _biquad(x, b0, b1, b2, a1, a2, y):
     """y = filter(x) with y[k] = b0 x[k] + b1 x[k-1] + b2 x[k-2] - a1 y[k-1] - a2 y[k-2]."""
     x1 = 0.0

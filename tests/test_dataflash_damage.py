@@ -12,11 +12,11 @@ import struct
 import numpy as np
 import pytest
 
-from conftest import REAL_LOGS
+from conftest import REAL_LOGS, real_log_paths
 from flightlog.errors import UnreadableLogError
 from flightlog.formats.dataflash import parse_dataflash, record_index
 from flightlog.formats.df_walk import walk_records
-from flightlog.log import ISSUE_CORRUPT, ISSUE_TRUNCATED, ISSUE_ZERO_BLOCK
+from flightlog.log import ISSUE_CORRUPT, ISSUE_SUSPECT, ISSUE_TRUNCATED, ISSUE_ZERO_BLOCK
 
 MAX_RECORD = 255
 REAL_SMALL = REAL_LOGS / "amc__backend_log_80k_truncated.bin"
@@ -170,13 +170,16 @@ def test_zeroed_blocks(clean):
         assert_reported(log.issues, lo, hi)
 
 
-def test_zero_block_on_record_boundaries_is_one_zero_block_issue(synthetic):
+def test_zero_block_on_record_boundaries_is_one_zero_block_issue_and_a_suspect_record(synthetic):
     records = clean_records(synthetic)
     lo = records[40][0]  # well before the FMT in the middle
     hi = next(o for o, _ in records if o >= lo + 4096)
     damaged = synthetic[:lo] + bytes(hi - lo) + synthetic[hi:]
     issues = [i for i in parse_dataflash(damaged).issues if i.kind != "note"]
-    assert [(i.kind, i.offset, i.length) for i in issues] == [(ISSUE_ZERO_BLOCK, lo, hi - lo)]
+    # the record before the block is intact here, but from the bytes alone the block may as well
+    # have begun inside it: it is kept, and named as suspect (length 0: its bytes are a record's)
+    assert [(i.kind, i.offset, i.length) for i in issues] == [(ISSUE_ZERO_BLOCK, lo, hi - lo),
+                                                              (ISSUE_SUSPECT, records[39][0], 0)]
 
 
 def test_false_header_in_garbage_does_not_swallow_real_records(synthetic):
@@ -192,9 +195,23 @@ def test_false_header_in_garbage_does_not_swallow_real_records(synthetic):
     lengths = np.zeros(256, dtype=np.int64)
     for type_id, length in ((10, 17), (11, 24), (12, 75), (13, 27)):
         lengths[type_id] = length
-    greedy = set(walk_records(buf, lengths, validate_after_skip=False)[0].tolist())
+    greedy = set(walk_records(buf, lengths, validate_after_skip=False).rec_off.tolist())
     assert at + len(garbage) not in greedy  # the naive walk really loses the record
     log = parse_dataflash(damaged)
     assert_outside_records_recovered(records, damaged, at, at, len(garbage))
     corrupt = [i for i in log.issues if i.kind == ISSUE_CORRUPT]
     assert [(i.offset, i.length) for i in corrupt] == [(at, len(garbage))]
+
+
+REAL_BINS = [p for p in real_log_paths() if p.suffix.lower() == ".bin"]
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, id=p.name) for p in REAL_BINS]
+                         or [pytest.param(None, marks=pytest.mark.skip(reason=f"{REAL_LOGS} not present"))])
+def test_every_byte_of_a_real_log_is_a_record_or_a_skipped_span(path):
+    from flightlog.formats.dataflash import read_dataflash
+    from flightlog.log import skipped_bytes
+
+    parsed = read_dataflash(path)
+    records = sum(len(frame) * parsed.formats[name].length for name, frame in parsed.messages.items())
+    assert records + skipped_bytes(parsed.issues) == path.stat().st_size

@@ -21,7 +21,7 @@ from flightlog.app.report import make_report, write_report
 from flightlog.app.numfmt import number
 
 from conftest import real_log_params
-from helpers import EVIL_FILE, EVIL_MSG, EVIL_PARAM, section, simulated_frames
+from helpers import EVIL_FILE, EVIL_MSG, EVIL_PARAM, figure_count, page_scripts, section, simulated_frames
 
 
 @pytest.fixture(scope="module")
@@ -64,8 +64,9 @@ class _Cells(HTMLParser):
         a = dict(attrs)
         if "id" in a:
             self.ids.append(a["id"])
-        if "src" in a:
-            self.srcs.append(a["src"])
+        for key in ("src", "href", "xlink:href"):
+            if key in a:
+                self.srcs.append(a[key])
         if tag == "table":
             self.table = a.get("data-table")
         elif tag == "tr" and self.table and "data-phase" in a:
@@ -100,18 +101,22 @@ def _parse(html: str) -> _Cells:
 def test_every_section_is_present(full_report):
     html = full_report.html
     ids = set(_parse(html).ids)
-    for section_id in ("summary", "sufficiency", "timeline", "flight-1", "gains", "issues", "texts"):
+    for section_id in ("verdict", "summary", "sufficiency", "timeline", "flight-1", "vibration", "motors", "steps",
+                       "params", "issues", "texts"):
         assert section_id in ids, section_id
-    for title in ("Summary", "Data sufficiency", "Timeline", "Table I:", "Table II:", "Table III:",
-                  "Extended metrics", "Step response and bandwidth", "Controller gains and filters",
+    assert html.index('id="verdict"') < html.index('id="summary"')  # the verdict is read first
+    for title in ("Verdict", "Summary", "Data sufficiency", "Timeline", "Table I:", "Table II:", "Table III:",
+                  "Extended metrics", "Step response and bandwidth", "Vibration and filters", "Motors and power",
+                  "Rate-loop step response", "Parameters", "Controller gains and filters", "Every parameter",
                   "Parse and analysis issues", "Text messages"):
         assert title in html, title
     summary = section(html, "summary")
     for fact in ("copter", "ArduCopter V4.5.1 (abcdef12)", "full.bin", full_report.document["log"]["sha256"]):
         assert fact in summary
-    assert html.count("data:image/png;base64,") >= 6  # timeline + Fig. 5-7 style figures + distributions
+    assert figure_count(html) >= 6  # timeline + Fig. 5-7 style figures + distributions
+    assert html.count("data-chart=") >= 5  # the time charts carry their data for the page's script
     assert "PSCN.TPN" in section(html, "sufficiency")
-    assert "ATC_RAT_RLL_P" in section(html, "gains")
+    assert "ATC_RAT_RLL_P" in section(html, "params")
     assert "EKF3 IMU0 is using GPS" in section(html, "texts")
 
 
@@ -145,19 +150,20 @@ def test_json_is_written_beside_the_html(logs_dir, tmp_path):
 
 def test_log_text_is_escaped(evil_report):
     html = evil_report.html
-    assert "<script" not in html.lower()
+    assert page_scripts(html) == ["<script>"]  # the page's own script, nothing from the log
     assert "&lt;script&gt;alert(&#39;msg&#39;)&lt;/script&gt;" in html
-    assert "ATC_&lt;script&gt;" in section(html, "gains")
+    assert "ATC_&lt;script&gt;" in section(html, "params")
     assert "evil&lt;b&gt;x&amp;.bin" in html
     assert "<b>x" not in html
 
 
 def test_no_external_references(full_report):
     html = full_report.html
-    srcs = _parse(html).srcs
-    assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs)
+    refs = _parse(html).srcs
+    assert all(r.startswith(("data:image/png;base64,", "#")) for r in refs), refs
+    assert page_scripts(html) == ["<script>"]  # inline, no src
     stripped = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "DATA", html)
-    for needle in ("http:", "https:", "//", "<link", "<script", "@import", "url("):
+    for needle in ("http:", "https:", "//", "<link", "<script src", "@import", "url(", "<img", "<iframe"):
         assert needle not in stripped, needle
     assert "@media print" in html
 
@@ -227,7 +233,7 @@ def test_replay_section_when_asked(logs_dir):
     assert 'id="replay"' in report.html
     assert "replay" in report.document
     if report.document["replay"] is not None:
-        assert report.document["replay"]["schema"] == "flightlog.replay/1"
+        assert report.document["replay"]["schema"] == "flightlog.replay/2"
         assert "Fidelity" in section(report.html, "replay")
     else:
         assert "Not available:" in section(report.html, "replay")
@@ -263,7 +269,8 @@ def test_replay_section_from_a_replay_result(logs_dir):
     assert 'data-value="0.123456789"' in replay and "0.1235 m" in replay
     assert "hybrid mean |e|" in replay and "recorded RMSE" in replay
     assert "Flight 1: recorded vs simulated" in replay
-    assert replay.count("data:image/png;base64,") == 2
+    assert figure_count(replay) == 3  # the overlay, and the fidelity in m and in deg (one axis per unit)
+    assert "Fidelity: simulated vs recorded actual (m)" in replay and "(deg)" in replay
     want = ev.flights[0].phases[1].metrics[0].stats.mean_abs_error
     assert f'data-value="{want!r}"' in replay
 
@@ -277,7 +284,7 @@ def test_cli_replay_with_vehicle_file(logs_dir, tmp_path):
                      "--vehicle", str(vehicle), "--no-figures", "--quiet"]) == 0
     doc = json.loads(out.with_suffix(".json").read_text())
     assert doc["schema"] == "flightlog.metrics/1"
-    assert doc["replay"]["schema"] == "flightlog.replay/1"
+    assert doc["replay"]["schema"] == "flightlog.replay/2"
     assert [r["name"] for r in doc["replay"]["runs"]] == ["recorded", "hybrid"]
     html = out.read_text()
     assert "Fidelity" in section(html, "replay")

@@ -13,39 +13,41 @@ Damage never raises: skipped spans, unusable FMTs and a truncated tail become
 
 from __future__ import annotations
 
-import logging
-import mmap
-import os
-import re
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from flightlog.errors import UnreadableLogError
-from flightlog.formats import df_meta
+from flightlog.errors import CorruptLogError, UnreadableLogError
+from flightlog.formats import ALWAYS_READ, df_meta
 from flightlog.formats.df_decode import Columns, RecordPlan, columns_from_rows, plan_record
 from flightlog.formats.df_issues import span_issue, truncated_issue
 from flightlog.formats.df_meta import FMT_DEFINITION, Definition
 from flightlog.formats.df_walk import (
     CHAR_SIZES,
-    END_TRUNCATED,
+    Walk,
     copy_records,
     inherit_time,
     order_by_type,
     prescan_fmt_offsets,
+    timed_records,
+    timed_times,
     walk_records,
 )
-from flightlog.formats.dfformat import FMT_LENGTH, FMT_TYPE
-from flightlog.log import ISSUE_BAD_FORMAT, ISSUE_NOTE, ISSUE_TIME, MessageFormat, ParsedLog, ParseIssue
-
-#: decoded whatever ``messages`` asks for: the model needs them (GPS for TimeMS-era time)
-METADATA_MESSAGES = frozenset(
-    {"FMT", "FMTU", "UNIT", "MULT", "PARM", "MODE", "EV", "ARM", "MSG", "VER", "ERR", "GPS"})
-
-_GPS_NAME = re.compile(r"GPS\d*")
-_log = logging.getLogger(__name__)
+from flightlog.formats.dfformat import FMT_LENGTH, FMT_TYPE, TimeColumn, time_column
+from flightlog.formats.opening import read_parsed
+from flightlog.formats.timecheck import check_times, time_issues
+from flightlog.log import (
+    ISSUE_BAD_FORMAT,
+    ISSUE_CORRUPT,
+    ISSUE_NOTE,
+    ISSUE_SUSPECT,
+    ISSUE_TIME,
+    ISSUE_ZERO_BLOCK,
+    MessageFormat,
+    ParsedLog,
+    ParseIssue,
+)
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,8 @@ def parse_dataflash(buffer, *, messages: set[str] | None = None, name: str = "<b
     buffer : bytes, bytearray, memoryview, mmap or numpy uint8 array
         The whole log.
     messages : set of str, optional
-        Decode only these message names plus :data:`METADATA_MESSAGES`; default all.
+        Decode only these message names plus ``flightlog.formats.ALWAYS_READ["dataflash"]``;
+        default all.
     name : str
         How to name the input in an error message (a path for :func:`read_dataflash`).
 
@@ -83,52 +86,29 @@ def parse_dataflash(buffer, *, messages: set[str] | None = None, name: str = "<b
     if buf.size == 0:
         raise UnreadableLogError(name, "is empty (0 bytes)")
     issues: list[ParseIssue] = []
-    walk, segments = _walk_log(buf, issues)
-    rec_off, rec_type, skip_start, skip_end, end_state, end_offset = walk
+    walk, segments = _walk_log(buf)
+    rec_off, rec_type = walk.rec_off, walk.rec_type
     if len(rec_off) == 0:
-        raise UnreadableLogError(name, "contains no readable DataFlash record")
+        raise CorruptLogError(name, "contains no readable DataFlash record", offset=0)
     _add_walk_segments(buf, rec_off, rec_type, segments, issues)
-    issues.extend(_span_issues(buf, skip_start, skip_end, segments))
-    if end_state == END_TRUNCATED:
-        type_id = int(buf[end_offset + 2])
-        d = _definition_at(segments, type_id, end_offset)
-        issues.append(truncated_issue(end_offset, type_id, d.name, d.length, len(buf) - end_offset))
+    spans = _span_issues(buf, walk.skip_start, walk.skip_end, segments)
+    issues.extend(spans)
+    issues.extend(_suspect_issues(buf, rec_off, rec_type, segments, spans))
+    if walk.truncated:
+        type_id = int(buf[walk.end_offset + 2])
+        d = _definition_at(segments, type_id, walk.end_offset)
+        issues.append(truncated_issue(walk.end_offset, type_id, d.name, d.length, len(buf) - walk.end_offset))
     groups, type_counts = _group_records(rec_off, rec_type, segments)
-    wanted = None if messages is None else set(messages) | METADATA_MESSAGES
+    wanted = None if messages is None else set(messages) | ALWAYS_READ["dataflash"]
     frames, formats = _decode(buf, rec_off, rec_type, type_counts, groups, wanted, issues)
-    _attach_units(frames, formats, groups)
-    return ParsedLog(messages=frames, formats=formats, issues=issues, format="dataflash")
+    return ParsedLog(messages=frames, formats=df_meta.with_units(formats, frames), issues=issues,
+                     format="dataflash")
 
 
 def read_dataflash(path, *, messages: set[str] | None = None) -> ParsedLog:
-    """Read a DataFlash ``.bin`` file (memory-mapped) with :func:`parse_dataflash`."""
-    p = Path(path)
-    try:
-        handle = open(p, "rb")
-    except OSError as exc:
-        raise UnreadableLogError(p, f"cannot be opened ({exc.strerror or exc})") from exc
-    with handle:
-        size = os.fstat(handle.fileno()).st_size
-        if size == 0:
-            raise UnreadableLogError(p, "is empty (0 bytes)")
-        mapped = _map_read_only(handle.fileno())
-        try:
-            return parse_dataflash(mapped, messages=messages, name=str(p))
-        finally:
-            try:
-                mapped.close()
-            except BufferError:
-                # a view of the map is still referenced (e.g. by a traceback being raised);
-                # the map is released when that view is collected
-                _log.debug("mmap of %s left to the garbage collector", p)
-
-
-def _map_read_only(fileno: int) -> mmap.mmap:
-    if hasattr(mmap, "MAP_PRIVATE"):
-        # MAP_POPULATE: the kernel reads the file in at once instead of page fault by page fault
-        flags = mmap.MAP_PRIVATE | getattr(mmap, "MAP_POPULATE", 0)
-        return mmap.mmap(fileno, 0, flags=flags, prot=mmap.PROT_READ)
-    return mmap.mmap(fileno, 0, access=mmap.ACCESS_READ)
+    """Read a DataFlash ``.bin`` file (memory-mapped when that is safe, see
+    :mod:`flightlog.fileio`) with :func:`parse_dataflash`."""
+    return read_parsed(path, lambda buf, name: parse_dataflash(buf, messages=messages, name=name), mapped=True)
 
 
 def record_index(buffer) -> tuple[np.ndarray, np.ndarray]:
@@ -137,18 +117,18 @@ def record_index(buffer) -> tuple[np.ndarray, np.ndarray]:
     For tools and tests that need to map rows back to bytes.
     """
     buf = _as_uint8(buffer)
-    walk, _ = _walk_log(buf, [])
-    return walk[0], walk[1]
+    walk, _ = _walk_log(buf)
+    return walk.rec_off, walk.rec_type
 
 
-def _walk_log(buf: np.ndarray, issues: list[ParseIssue]):
+def _walk_log(buf: np.ndarray) -> tuple[Walk, dict[int, list[_Segment]]]:
     """The sequential walk, with pymavlink's pre-scanned formats when they can matter."""
     # Fast path: walk knowing only FMT. If nothing is skipped, every record's type was defined
     # by an FMT met earlier on the walk, and pymavlink's pre-scanned formats (which matter only
     # for records met *before* their type's FMT) cannot change the result.
     segments: dict[int, list[_Segment]] = {}
     walk = walk_records(buf, np.zeros(256, dtype=np.int64), CHAR_SIZES, True)
-    if len(walk[2]):
+    if len(walk.skip_start):
         segments = _initial_segments(buf)
         initial_lengths = np.zeros(256, dtype=np.int64)
         for type_id, segs in segments.items():
@@ -200,7 +180,7 @@ def _add_walk_segments(buf, rec_off, rec_type, segments, issues) -> None:
         if d.type_id == FMT_TYPE:
             if d.columns != FMT_DEFINITION.columns and ("FMT-labels",) not in reported:
                 reported.add(("FMT-labels",))
-                issues.append(ParseIssue(ISSUE_NOTE, off, FMT_LENGTH,
+                issues.append(ParseIssue(ISSUE_NOTE, off, 0,  # about a record, not skipped bytes
                                          f"the log's FMT for FMT labels its fields {','.join(d.columns)!r}; "
                                          f"FMT records are read with the standard labels "
                                          f"{','.join(FMT_DEFINITION.columns)!r}"))
@@ -231,6 +211,41 @@ def _span_issues(buf, skip_start, skip_end, segments) -> list[ParseIssue]:
     return out
 
 
+def _suspect_issues(buf, rec_off, rec_type, segments, spans: list[ParseIssue]) -> list[ParseIssue]:
+    """A ``suspect_record`` issue for each record that ends where damage (corrupt bytes or a zero
+    block) begins: the damage may have begun inside it. It stays data (pymavlink reads it too);
+    a stamp it carries out of line is caught by the time check."""
+    damaged = [i for i in spans if i.kind in (ISSUE_CORRUPT, ISSUE_ZERO_BLOCK) and i.offset]
+    out: list[ParseIssue] = []
+    starts = np.array([i.offset for i in damaged], dtype=np.int64)
+    before = np.searchsorted(rec_off, starts, side="left") - 1
+    for issue, k in zip(damaged, before.tolist()):
+        if k < 0:
+            continue
+        off = int(rec_off[k])
+        type_id = int(rec_type[k])
+        d = _definition_at(segments, type_id, off)
+        if d is None or off + d.length != issue.offset:
+            continue
+        if len(out) == MAX_SUSPECT_ISSUES:
+            out.append(ParseIssue(ISSUE_SUSPECT, off, 0, f"{len(damaged) - MAX_SUSPECT_ISSUES} more record(s) "
+                                                         f"end where damage begins"))
+            break
+        record = buf[off:off + d.length]
+        zeros = d.length - len(bytes(record).rstrip(b"\x00"))
+        tail = (f"; its last {zeros} byte(s) are zero like the damage" if issue.kind == ISSUE_ZERO_BLOCK and zeros
+                else "")
+        out.append(ParseIssue(ISSUE_SUSPECT, off, 0,
+                              f"the {d.name} record at offset {off} ({d.length} bytes) ends where damaged bytes "
+                              f"begin (offset {issue.offset}){tail}: the damage may begin inside it, so its values "
+                              f"may be wrong"))
+    return out
+
+
+#: at most this many single suspect-record issues per log
+MAX_SUSPECT_ISSUES = 200
+
+
 def _group_records(rec_off, rec_type, segments) -> tuple[dict[str, list[tuple[Definition, np.ndarray]]], np.ndarray]:
     """Record indices (into the walk's arrays) per message name and definition, file order; and
     the number of records per type id."""
@@ -257,36 +272,6 @@ def _group_records(rec_off, rec_type, segments) -> tuple[dict[str, list[tuple[De
     return groups, counts
 
 
-#: format characters a time column may have (numbers; anything else counts as no time column)
-_NUMERIC_CHARS = frozenset("BbMHhIiQqfdgcCeEL")
-
-
-def _time_column(plan: RecordPlan, cols: Columns) -> tuple[str, float] | None:
-    """(label, divisor to seconds) of a record's own time column (None: the record has none).
-
-    TimeUS in microseconds; TimeMS in milliseconds; TimeMS-era GPS: TimeMS is GPS week time, T
-    is boot time in milliseconds.
-    """
-    d = plan.definition
-    if "TimeUS" in cols:
-        label, div = "TimeUS", 1e6
-    elif _GPS_NAME.fullmatch(d.name):
-        label, div = "T", 1e3
-    else:
-        label, div = "TimeMS", 1e3
-    if label not in cols or d.format[dict(plan.pairs)[label]] not in _NUMERIC_CHARS:
-        return None
-    return label, div
-
-
-def _time_columns(d: Definition) -> set[str]:
-    if "TimeUS" in d.columns:
-        return {"TimeUS"}
-    if _GPS_NAME.fullmatch(d.name):
-        return {"T"}
-    return {"TimeMS"}
-
-
 @dataclass(frozen=True)
 class _Group:
     """One (message name, definition) group to decode: its records, plan and place in the buffer."""
@@ -295,6 +280,7 @@ class _Group:
     definition: Definition
     idx: np.ndarray
     plan: RecordPlan
+    timing: TimeColumn | None
     full: bool
     start: int
 
@@ -303,7 +289,7 @@ def _decode(buf, rec_off, rec_type, type_counts, groups, wanted, issues):
     """Frames (one per message name) and formats of the grouped records."""
     plans, total = _plan_groups(groups, wanted)
     data, rec_group = _copy_rows(buf, rec_off, rec_type, type_counts, plans, total)
-    decoded = _decode_groups(data, plans, rec_group, issues)
+    decoded = _decode_groups(data, plans, rec_group, rec_off, issues)
     frames = {msg_name: _frame_of(msg_name, parts, issues) for msg_name, parts in decoded.items()}
     return frames, _formats(groups, rec_off)
 
@@ -316,16 +302,17 @@ def _plan_groups(groups, wanted) -> tuple[list[_Group], int]:
     for msg_name, parts in groups.items():
         full = wanted is None or msg_name in wanted
         for d, idx in parts:
-            plan = plan_record(d, None if full else _time_columns(d))
+            timing = time_column(d.name, d.columns, d.format)
+            plan = plan_record(d, None if full else {timing.label} if timing else set())
             if not plan.pairs and not full:
                 continue
-            plans.append(_Group(msg_name, d, idx, plan, full, base))
+            plans.append(_Group(msg_name, d, idx, plan, timing, full, base))
             base += plan.size * len(idx)
             base += -base % ALIGN
     return plans, base
 
 
-def _decode_groups(data, plans: list[_Group], rec_group, issues) -> dict[str, list[tuple[np.ndarray, Columns]]]:
+def _decode_groups(data, plans: list[_Group], rec_group, rec_off, issues) -> dict[str, list[tuple[np.ndarray, Columns]]]:
     """Columns of every full group (with ``time_s``; every planned record's time in one array)."""
     counts = np.array([len(p.idx) for p in plans], dtype=np.int64)
     time_base = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
@@ -336,19 +323,35 @@ def _decode_groups(data, plans: list[_Group], rec_group, issues) -> dict[str, li
         d, n = group.definition, len(group.idx)
         cols = columns_from_rows(data, group.plan, group.start, n)
         t = times[time_base[g]:time_base[g] + n]
-        own = _time_column(group.plan, cols)
-        if own is not None:
-            np.divide(cols[own[0]], own[1], out=t, dtype=np.float64)
+        if group.timing is not None:
+            np.divide(cols[group.timing.label], group.timing.per_second, out=t, dtype=np.float64)
             has_time[g] = True
         if group.full:
             cols.set("time_s", t)
             decoded.setdefault(group.name, []).append((group.idx, cols))
             for note in group.plan.notes:
                 issues.append(ParseIssue(ISSUE_NOTE, None, 0, f"{d.name} (type {d.type_id}): {note}"))
+    _check_times(rec_group, has_time, time_base, times, counts, rec_off, issues)
     if not inherit_time(rec_group, has_time, time_base, times):
         issues.append(ParseIssue(ISSUE_TIME, None, 0,
                                  "no record has a TimeUS / TimeMS (or GPS T) column: time_s is NaN"))
     return decoded
+
+
+def _check_times(rec_group, has_time, time_base, times, counts, rec_off, issues) -> None:
+    """Stamps out of line get time_s NaN and, with time running backwards, ``time`` issues
+    (:mod:`flightlog.formats.timecheck`); done before untimed records inherit their time."""
+    own = timed_times(rec_group, has_time, time_base, times, int(counts[has_time].sum()))
+    check = check_times(own)
+    if not (check.outliers.any() or check.restarts.size):
+        return
+    marked = np.flatnonzero(check.outliers)
+    positions = np.unique(np.concatenate([marked, check.restarts]))
+    rec, slot = timed_records(rec_group, has_time, time_base, positions)
+    times[slot[np.isin(positions, marked)]] = np.nan
+    offsets = np.zeros(own.size, dtype=np.int64)  # only the positions issues name are needed
+    offsets[positions] = rec_off[rec]
+    issues.extend(time_issues(own, check, offsets))
 
 
 def _frame_of(msg_name: str, parts: list[tuple[np.ndarray, Columns]], issues) -> pd.DataFrame:
@@ -397,34 +400,3 @@ def _copy_rows(buf, rec_off, rec_type, type_counts, plans, total):
     size = np.array([p.plan.size for p in plans], dtype=np.int64)
     start = np.array([p.start for p in plans], dtype=np.int64)
     return copy_records(buf, rec_off, rec_group, src, size, start, total), rec_group
-
-
-def _attach_units(frames, formats, groups) -> None:
-    """Fill units, multipliers and instance column from FMTU (UnitIds / MultIds) via UNIT / MULT."""
-    fmtu = frames.get("FMTU")
-    if fmtu is None or not {"FmtType", "UnitIds"} <= set(fmtu.columns):
-        return
-    unit_labels: dict[str, str] = {}
-    if "UNIT" in frames and {"Id", "Label"} <= set(frames["UNIT"].columns):
-        for ident, label in zip(frames["UNIT"]["Id"].tolist(), frames["UNIT"]["Label"].tolist()):
-            unit_labels[chr(int(ident) & 0xFF)] = label
-    mult_values: dict[str, float] = {}
-    if "MULT" in frames and {"Id", "Mult"} <= set(frames["MULT"].columns):
-        for ident, value in zip(frames["MULT"]["Id"].tolist(), frames["MULT"]["Mult"].tolist()):
-            mult_values[chr(int(ident) & 0xFF)] = df_meta.round_multiplier(value)
-    last_by_type: dict[int, tuple[str, str]] = {}
-    mult_ids = fmtu["MultIds"].tolist() if "MultIds" in fmtu.columns else [""] * len(fmtu)
-    for type_id, units, mults in zip(fmtu["FmtType"].tolist(), fmtu["UnitIds"].tolist(), mult_ids):
-        last_by_type[int(type_id)] = (units, mults)
-    for msg_name, fmt in list(formats.items()):
-        ids = last_by_type.get(fmt.type_id)
-        if ids is None:
-            continue
-        unit_ids, mids = ids
-        n = len(fmt.columns)
-        formats[msg_name] = MessageFormat(
-            fmt.name, fmt.type_id, fmt.format, fmt.columns, fmt.length,
-            units=df_meta.column_units(unit_ids, n, unit_labels),
-            multipliers=df_meta.column_multipliers(mids, n, mult_values),
-            instance_column=df_meta.instance_column(unit_ids, fmt.columns),
-        )

@@ -1,8 +1,22 @@
 """Write frames back to a binary DataFlash (``.bin``) log that pymavlink and our reader read.
 
-Layout of a written file: ``FMT`` for every type (FMT's own first), then the records that
-inherit their time from before the first timed record, then ``UNIT``/``MULT``/``FMTU`` (only
-where units or multipliers are known), then every record interleaved by ``time_s``.
+Layout of a written file. When the frames bring their own ``FMT`` frame (a log read from a
+``.bin`` or ``.log``) and it defines every type exactly as it is written, its rows are written as
+they are, each where its time puts it (but before the first record of the type it defines), and
+so are the ``UNIT``/``MULT``/``FMTU`` frames: read -> write -> read gives every frame back,
+``FMT`` included. Otherwise (frames made by hand, or changed since they were read; a warning
+says so when an FMT frame is set aside): ``FMT`` for every type (FMT's own first), then the
+records that inherit their time from before the first timed record, then ``UNIT``/``MULT``/
+``FMTU`` (only where units or multipliers are known), then every record interleaved by
+``time_s``. The one thing a round trip does not keep exactly: records are ordered by time, so
+where time runs back across types around an FMT row (a few milliseconds at a log's start, in
+some logs) its inherited ``time_s`` comes back as a neighbour's.
+
+Frames the format cannot hold are refused with a :class:`~flightlog.errors.WriteError` before
+anything is written: a MAVLink (tlog) source, names longer than 4 characters, a name logged with
+several layouts, values out of range for their format characters. A text log converts with its
+values stored in its format's types (an ``f`` field's decimal text becomes the float32 it came
+from; ``MODE.Mode`` names become mode numbers).
 
 The encoding is vectorised: each message type becomes one structured numpy array (header +
 payload, packed little-endian), the records of all types are ordered by one ``lexsort`` and
@@ -25,23 +39,29 @@ from __future__ import annotations
 import logging
 import os
 import string
+import warnings
 from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
 import pandas as pd
-from numba import njit
+from flightlog.jit import njit
 
 from flightlog.ardupilot import mode_number
 from flightlog.errors import WriteError
+from flightlog.formats import is_mavlink
+from flightlog.formats.df_meta import unit_tables
 from flightlog.formats.dfformat import (
     FMT_TYPE,
     HEAD1,
     HEAD2,
+    NAME_CHARS,
     SCALE,
     STORAGE,
     STRING_CHARS,
+    TimeColumn,
     payload_size,
+    time_column,
 )
 from flightlog.formats.standard_formats import (
     FMT_MESSAGE,
@@ -56,9 +76,6 @@ logger = logging.getLogger(__name__)
 
 #: messages the writer generates itself (frames of these names in the source are not copied)
 GENERATED = frozenset({"FMT", "UNIT", "MULT", "FMTU"})
-
-#: time columns a reader derives ``time_s`` from, with their factor to seconds
-TIME_COLUMNS: tuple[tuple[str, float], ...] = (("TimeUS", 1e-6), ("TimeMS", 1e-3), ("T", 1e-3))
 
 _MAX_FIELDS = 16
 
@@ -111,6 +128,11 @@ def write_dataflash(path: str | os.PathLike, source: FlightLog | Mapping[str, pd
         message type and column.
     """
     if isinstance(source, (FlightLog, ParsedLog)):
+        kind = source.source.format if isinstance(source, FlightLog) else source.format
+        if kind == "tlog":
+            where = f" ({source.source.path})" if isinstance(source, FlightLog) else ""
+            raise WriteError(f"a MAVLink telemetry log{where} cannot be written as a DataFlash log: its "
+                             f"messages have MAVLink names and no DataFlash layout; nothing was written")
         frames: Mapping[str, pd.DataFrame] = source.messages
         own_formats: Mapping[str, MessageFormat] = source.formats
     else:
@@ -124,17 +146,83 @@ def write_dataflash(path: str | os.PathLike, source: FlightLog | Mapping[str, pd
         layouts[name] = _choose_format(name, frame, given, own_formats)
     layouts = _assign_type_ids(layouts, given, own_formats)
 
+    kept = _own_metadata(frames, own_formats, layouts, given)
     vehicle = source.vehicle if isinstance(source, FlightLog) else "copter"
     encoded = [_encode_frame(layouts[name], frames[name], vehicle) for name in layouts]
-    unit_labels, mult_values = _source_unit_tables(frames)
-    meta = _unit_records(layouts, unit_labels, mult_values, given, own_formats,
-                         first_time_us=_first_time_us(encoded))
-    fmt_block = _fmt_records([FMT_MESSAGE, *(e.fmt for e in meta), *layouts.values()])
-    body = _interleave([*encoded, *meta])
+    if kept is not None:
+        # the log's own FMT, UNIT, MULT and FMTU rows, where they were: a re-read gives them back
+        fmt_block = b""
+        meta = [_encode_frame(fmt, frames[name]) for name, fmt in kept.items() if name != "FMT"]
+        body = _interleave([*encoded, *meta, _placed_fmt_rows(frames["FMT"], [*encoded, *meta])])
+    else:
+        unit_labels, mult_values = unit_tables(frames)
+        meta = _unit_records(layouts, unit_labels, mult_values, given, own_formats,
+                             first_time_us=_first_time_us(encoded))
+        fmt_block = _fmt_records([FMT_MESSAGE, *(e.fmt for e in meta), *layouts.values()])
+        body = _interleave([*encoded, *meta])
     with open(path, "wb") as handle:
         handle.write(fmt_block)
         handle.write(memoryview(body))
     return len(fmt_block) + int(body.size)
+
+
+# --------------------------------------------------------------------------- the log's own FMT rows
+def _own_metadata(frames: Mapping[str, pd.DataFrame], own: Mapping[str, MessageFormat],
+                  layouts: Mapping[str, MessageFormat],
+                  given: Mapping[str, MessageFormat]) -> dict[str, MessageFormat] | None:
+    """The layouts of the source's own FMT, UNIT, MULT and FMTU frames when they can be written
+    as they are: the FMT rows define every written type exactly as it is written (and no type
+    two ways). None when the writer must define the types itself (no FMT frame, or layouts that
+    differ from the frame's: frames or formats changed since they were read); a warning says so
+    when an FMT frame is set aside.
+
+    Raises
+    ------
+    WriteError
+        A name written that the FMT rows define with more than one layout (its frame holds rows
+        of each, which one layout cannot hold).
+    """
+    fmt_frame = frames.get("FMT")
+    if fmt_frame is None or not set(FMT_MESSAGE.columns) <= set(fmt_frame.columns):
+        return None
+    known = {**own, **given}
+    meta = {name: known[name] for name in ("UNIT", "MULT", "FMTU") if name in frames and _usable(known.get(name))}
+    written = {**layouts, **meta}
+    defined: dict[int, set[tuple]] = {}
+    layouts_of: dict[str, set[tuple]] = {}
+    for type_id, length, name, fmt, columns in zip(*(fmt_frame[c].tolist() for c in FMT_MESSAGE.columns)):
+        defined.setdefault(int(type_id), set()).add((name, fmt, columns, int(length)))
+        layouts_of.setdefault(name, set()).add((fmt, columns))
+    several = sorted(name for name in written if len(layouts_of.get(name, ())) > 1)
+    if several:
+        raise WriteError(f"{', '.join(several)}: logged with {len(layouts_of[several[0]])} different layouts (logs "
+                         f"joined end to end?); a DataFlash log holds one layout per message written here, so the "
+                         f"frame's rows cannot all be written; nothing was written")
+    for name, fmt in written.items():
+        want = (fmt.name, fmt.format, ",".join(fmt.columns), fmt.length)
+        if defined.get(fmt.type_id) != {want}:
+            how = sorted(defined.get(fmt.type_id, ()))
+            warnings.warn(f"the FMT frame does not define {name} (type {fmt.type_id}) as it is written "
+                          f"({'defined as ' + repr(how) if how else 'not defined'}); the writer writes its own "
+                          f"FMT, UNIT, MULT and FMTU records instead of the frame's", UserWarning, stacklevel=3)
+            return None
+    return {"FMT": FMT_MESSAGE, **{name: _validated(fmt) for name, fmt in meta.items()}}
+
+
+def _placed_fmt_rows(fmt_frame: pd.DataFrame, encoded: list[_Encoded]) -> _Encoded:
+    """The FMT frame's rows in their order, each where its time puts it but never after the
+    first record of the type it defines (it moves just before that record)."""
+    rows = _encode_frame(FMT_MESSAGE, fmt_frame)
+    first_key = {int(e.fmt.type_id): float(e.key[0]) for e in encoded if len(e.key)}
+    key, rank = rows.key.copy(), rows.rank.copy()
+    for k, type_id in enumerate(fmt_frame["Type"].tolist()):
+        first = first_key.get(int(type_id))
+        if first is not None and key[k] >= first:
+            key[k], rank[k] = first, -1
+    for k in range(len(key) - 2, -1, -1):  # rows keep their order: none may sort after the next one
+        if (key[k], rank[k]) > (key[k + 1], rank[k + 1]):
+            key[k], rank[k] = key[k + 1], rank[k + 1]
+    return _Encoded(fmt=FMT_MESSAGE, records=rows.records, key=key, rank=rank)
 
 
 # --------------------------------------------------------------------------- layouts
@@ -149,7 +237,7 @@ def _choose_format(name: str, frame: pd.DataFrame, given: Mapping[str, MessageFo
         if _usable(fmt):
             return _validated(fmt)
     standard = STANDARD_FORMATS.get(name)
-    if standard is not None and all(_column_available(frame, c) for c in standard.columns):
+    if standard is not None and all(_column_available(standard, frame, c) for c in standard.columns):
         logger.debug("%s: written with the standard ArduCopter 4.6 layout", name)
         return standard
     inferred = _validated(_infer_format(name, frame))
@@ -157,10 +245,20 @@ def _choose_format(name: str, frame: pd.DataFrame, given: Mapping[str, MessageFo
     return inferred
 
 
-def _column_available(frame: pd.DataFrame, column: str) -> bool:
+def _column_available(fmt: MessageFormat, frame: pd.DataFrame, column: str) -> bool:
     if column in frame.columns:
         return True
-    return column in ("TimeUS", "TimeMS") and "time_s" in frame.columns
+    return column == _own_time_label(fmt) and "time_s" in frame.columns
+
+
+def _time_of(fmt: MessageFormat) -> TimeColumn | None:
+    """The column a reader takes this format's records' time from (the one rule, in dfformat)."""
+    return time_column(fmt.name, fmt.columns, fmt.format)
+
+
+def _own_time_label(fmt: MessageFormat) -> str | None:
+    timing = _time_of(fmt)
+    return None if timing is None else timing.label
 
 
 def _validated(fmt: MessageFormat) -> MessageFormat:
@@ -169,8 +267,10 @@ def _validated(fmt: MessageFormat) -> MessageFormat:
         name_bytes = name.encode("ascii")
     except UnicodeEncodeError:
         raise WriteError(f"message name {name!r} is not ASCII") from None
-    if not 0 < len(name_bytes) <= 4:
-        raise WriteError(f"message name {name!r} must have 1 to 4 characters to be written as DataFlash")
+    if not 0 < len(name_bytes) <= NAME_CHARS:
+        what = " (a MAVLink message name)" if is_mavlink(name) else ""
+        raise WriteError(f"message name {name!r}{what} must have 1 to {NAME_CHARS} characters to be written "
+                         f"as DataFlash; nothing was written")
     unknown = sorted(set(fmt.format) - set(STORAGE))
     if unknown:
         raise WriteError(f"{name}: unknown format character(s) {''.join(unknown)!r} in {fmt.format!r}")
@@ -276,9 +376,9 @@ def _structured(fmt: MessageFormat, n: int) -> np.ndarray:
 def _column_values(fmt: MessageFormat, frame: pd.DataFrame, column: str) -> np.ndarray:
     if column in frame.columns:
         return frame[column].to_numpy()
-    for time_column, factor in TIME_COLUMNS[:2]:
-        if column == time_column and "time_s" in frame.columns:
-            return np.rint(frame["time_s"].to_numpy(dtype=np.float64) / factor)
+    timing = _time_of(fmt)
+    if timing is not None and column == timing.label and "time_s" in frame.columns:
+        return np.rint(frame["time_s"].to_numpy(dtype=np.float64) / timing.seconds_per_unit)
     raise WriteError(f"{fmt.name}: frame has no column {column!r} (format wants {', '.join(fmt.columns)})")
 
 
@@ -290,7 +390,7 @@ def _encode_frame(fmt: MessageFormat, frame: pd.DataFrame, vehicle: str = "copte
         if char == "M" and values.dtype.kind in "OUT":
             values = _mode_numbers(values, vehicle, f"{fmt.name}.{column}")
         rec[f"f{k}"] = _encode_values(values, char, fmt.name, column)
-    key, rank = _time_keys(frame)
+    key, rank = _time_keys(frame, _time_of(fmt))
     return _Encoded(fmt=fmt, records=rec.view(np.uint8).reshape(n, fmt.length), key=key, rank=rank)
 
 
@@ -419,22 +519,21 @@ def _encode_arrays(values: np.ndarray, where: str) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- time ordering
-def _time_keys(frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    """Sort key (running max of time_s) and rank (0 own time, 1 inherited) per row."""
+def _time_keys(frame: pd.DataFrame, timing: TimeColumn | None) -> tuple[np.ndarray, np.ndarray]:
+    """Sort key (running max of time_s) and rank (0 own time, 1 inherited) per row; ``timing`` is
+    the column a reader will take the rows' own time from."""
     n = len(frame)
+    own_column = timing is not None and timing.label in frame.columns and frame[timing.label].dtype.kind in "iuf"
     if "time_s" in frame.columns:
         time_s = frame["time_s"].to_numpy(dtype=np.float64)
-    else:  # frames made by hand may carry only their own time column
-        column = next((c for c, _ in TIME_COLUMNS[:2] if c in frame.columns), None)
-        if column is None:
-            return np.full(n, -np.inf), np.ones(n, dtype=np.int8)
-        factor = dict(TIME_COLUMNS)[column]
-        time_s = frame[column].to_numpy(dtype=np.float64) * factor
+    elif own_column:  # frames made by hand may carry only their own time column
+        time_s = frame[timing.label].to_numpy(dtype=np.float64) * timing.seconds_per_unit
+    else:
+        return np.full(n, -np.inf), np.ones(n, dtype=np.int8)
     own = np.zeros(n, dtype=bool)
-    for column, factor in TIME_COLUMNS:
-        if column in frame.columns and frame[column].dtype.kind in "iuf":
-            stamp = frame[column].to_numpy(dtype=np.float64)
-            own |= np.abs(stamp * factor - time_s) <= 1e-9 * np.maximum(1.0, np.abs(time_s))
+    if own_column:
+        stamp = frame[timing.label].to_numpy(dtype=np.float64)
+        own = np.abs(stamp * timing.seconds_per_unit - time_s) <= 1e-9 * np.maximum(1.0, np.abs(time_s))
     rank = np.where(own, 0, 1).astype(np.int8)
     key = np.maximum.accumulate(np.where(np.isnan(time_s), -np.inf, time_s)) if n else time_s
     if n > 1 and rank.min() != rank.max():  # in a run of equal keys the rank may only grow
@@ -505,25 +604,6 @@ def _fmt_records(formats: list[MessageFormat]) -> bytes:
     rec["f3"] = _encode_strings(np.array([f.format for f in formats], dtype=object), 16, "FMT.Format")
     rec["f4"] = _encode_strings(np.array(columns, dtype=object), 64, "FMT.Columns")
     return rec.tobytes()
-
-
-def _source_unit_tables(frames: Mapping[str, pd.DataFrame]) -> tuple[dict[str, str], dict[str, float]]:
-    """UNIT id -> label and MULT id -> value from the source's own UNIT/MULT frames."""
-    labels: dict[str, str] = {}
-    mults: dict[str, float] = {}
-    unit = frames.get("UNIT")
-    if unit is not None and {"Id", "Label"} <= set(unit.columns):
-        for ident, label in zip(unit["Id"].to_numpy(), unit["Label"].to_numpy()):
-            labels[_id_char(ident)] = "" if label is None else str(label)
-    mult = frames.get("MULT")
-    if mult is not None and {"Id", "Mult"} <= set(mult.columns):
-        for ident, value in zip(mult["Id"].to_numpy(), mult["Mult"].to_numpy()):
-            mults[_id_char(ident)] = float(value)
-    return labels, mults
-
-
-def _id_char(ident: object) -> str:
-    return ident if isinstance(ident, str) else chr(int(ident) & 0xFF)
 
 
 _FREE_ID_CHARS = string.ascii_letters + string.digits + "!$&*+/<=>@^_~"

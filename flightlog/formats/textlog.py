@@ -30,14 +30,25 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from flightlog.formats.df_meta import column_multipliers, column_units, instance_column, round_multiplier
-from flightlog.formats.dfformat import FMT_COLUMNS, FMT_FORMAT, FMT_LENGTH, FMT_TYPE
-from flightlog.formats.text_kernels import column_bounds, column_ok, parse_numbers, scan_lines
+from flightlog.formats import ALWAYS_READ
+from flightlog.formats.df_meta import with_units
+from flightlog.formats.dfformat import (
+    FMT_COLUMNS,
+    FMT_FORMAT,
+    FMT_LENGTH,
+    FMT_TYPE,
+    STORAGE,
+    STRING_CHARS,
+    time_column,
+)
+from flightlog.formats.frame_blocks import frame_of
+from flightlog.formats.opening import read_parsed
+from flightlog.formats.text_kernels import column_bounds, column_ok, group_keys, parse_numbers, scan_lines
+from flightlog.formats.timecheck import check_times, time_issues
 from flightlog.log import (
     ISSUE_BAD_FORMAT,
     ISSUE_BAD_LINE,
@@ -52,14 +63,13 @@ from flightlog.log import (
 
 logger = logging.getLogger(__name__)
 
-#: message types always read, whatever ``messages`` asks for (the model needs them)
-TEXT_METADATA = frozenset({"FMT", "FMTU", "UNIT", "MULT", "PARM", "MODE", "EV", "ARM", "MSG", "VER", "ERR", "GPS"})
-
 _INT_CHARS = frozenset("bBhHiIqQ")
+_INT64_MIN, _UINT64_MAX = -(2**63), 2**64 - 1
 _FLOAT_CHARS = frozenset("fdgcCeEL")
-_STR_CHARS = frozenset("nNZ")
+_STR_CHARS = STRING_CHARS
 _RAW_CHARS = frozenset("Ma")  # pymavlink leaves these as the text it read
-_KNOWN_CHARS = _INT_CHARS | _FLOAT_CHARS | _STR_CHARS | _RAW_CHARS
+_KNOWN_CHARS = frozenset(STORAGE)  # every format character (text: int, float, string or raw)
+assert _KNOWN_CHARS == _INT_CHARS | _FLOAT_CHARS | _STR_CHARS | _RAW_CHARS
 
 #: at most this many individual bad-line issues; the rest are summarised
 MAX_LINE_ISSUES = 200
@@ -129,8 +139,7 @@ class _Lines:
         self.data = data
         self.delim = delim
         self.buf = np.frombuffer(data, dtype=np.uint8)
-        self.table, self.keys, self.high, self.lone, self.dpos = scan_lines(
-            self.buf, start, delim == ", ", data.count(b"\n", start), data.count(b",", start))
+        self.table, self.keys, self.high, self.lone, self.dpos = scan_lines(self.buf, start, delim == ", ")
         self.starts, self.raw_ends, self.ends, self.first, self.delims, self.name_len = self.table
         self.count = self.delims + self.lone
         self.issues: list[ParseIssue] = []
@@ -195,8 +204,9 @@ def _fallback(values: np.ndarray, ok: np.ndarray, strings: list[str], char: str)
     Returns
     -------
     (array, number of failures, index of the first failure)
-        Failures are NaN (an int column becomes float64); an int column with values beyond
-        int64 holds Python ints (object), as pymavlink gives them.
+        Failures are NaN (an int column becomes float64). An int column with values beyond
+        int64 is uint64 when they all fit; integers beyond 64 bits fit no DataFlash field and
+        are failures too (pymavlink would give Python ints no later stage can use).
     """
     parse = int if char in _INT_CHARS else float
     where = np.flatnonzero(~ok).tolist()
@@ -214,13 +224,19 @@ def _fallback(values: np.ndarray, ok: np.ndarray, strings: list[str], char: str)
         return values, len(failed), first
     out = values.tolist()
     for k, value in zip(where, parsed):
+        if isinstance(value, int) and not _INT64_MIN <= value <= _UINT64_MAX:
+            failed.append(k)
+            value = np.nan
         out[k] = value
     if failed:
-        return np.array(out, dtype=np.float64), len(failed), first
-    try:  # only overflowed int64: keep the Python ints
+        failed.sort()
+        return np.array(out, dtype=np.float64), len(failed), failed[0]
+    try:
         return np.array(out, dtype=np.int64), 0, -1
-    except OverflowError:
-        return np.array(out, dtype=object), 0, -1
+    except OverflowError:  # beyond int64 (all fit uint64: checked above)
+        if min(out) < 0:  # both signs beyond int64: no one integer dtype holds them
+            return np.array(out, dtype=np.float64), 0, -1
+        return np.array(out, dtype=np.uint64), 0, -1
 
 
 def _text_values(strings: list[str], char: str, is_file: bool) -> np.ndarray:
@@ -236,21 +252,6 @@ def _convert(values: list[str], char: str, is_file: bool) -> tuple[object, int, 
         return _text_values(values, char, is_file), 0, -1
     target = np.int64 if char in _INT_CHARS else np.float64
     return _fallback(np.zeros(len(values), dtype=target), np.zeros(len(values), dtype=bool), values, char)
-
-
-def _time_column(name: str, columns: tuple[str, ...]) -> tuple[str, float] | None:
-    """Which column gives seconds since boot for message ``name``, and its divisor.
-
-    Seconds are ``value / divisor`` (not ``value * 1e-6``) so text and binary logs give the
-    same float64 ``time_s`` for the same stamp."""
-    if "TimeUS" in columns:
-        return "TimeUS", 1e6
-    if name.startswith("GPS"):
-        # old GPS: TimeMS is GPS time of week, T is ms since boot
-        return ("T", 1e3) if "T" in columns else None
-    if "TimeMS" in columns:
-        return "TimeMS", 1e3
-    return None
 
 
 def _usable_lines(lines: _Lines) -> np.ndarray:
@@ -287,14 +288,13 @@ def _name_keys(lines: _Lines, usable: np.ndarray):
     idx = np.flatnonzero(usable)
     name_len = lines.name_len[idx]
     width = int(min(name_len.max(initial=0), _MAX_NAME))
-    if width <= 8:  # big-endian numbers sort as their bytes do
-        keys = lines.keys[idx].astype(">u8")
-        width = 8
-    else:
-        cols = np.arange(width, dtype=np.int64)
-        gather = lines.starts[idx, None] + cols[None, :]
-        matrix = lines.buf[np.minimum(gather, lines.buf.size - 1)] * (cols[None, :] < name_len[:, None])
-        keys = np.ascontiguousarray(matrix).view(f"S{width}").ravel()
+    if width <= 8:  # the first 8 name bytes as big-endian numbers: their order is the bytes' order
+        distinct, members = group_keys(lines.keys[idx])
+        return idx, distinct.astype(">u8").view("S8").tolist(), members, name_len > _MAX_NAME
+    cols = np.arange(width, dtype=np.int64)
+    gather = lines.starts[idx, None] + cols[None, :]
+    matrix = lines.buf[np.minimum(gather, lines.buf.size - 1)] * (cols[None, :] < name_len[:, None])
+    keys = np.ascontiguousarray(matrix).view(f"S{width}").ravel()
     order = np.argsort(keys, kind="stable")
     ordered = keys[order]
     heads = np.flatnonzero(np.concatenate(([True], ordered[1:] != ordered[:-1])))[: ordered.size]
@@ -371,7 +371,7 @@ def _group_data_lines(lines: _Lines, name: str, sel: np.ndarray, definition, gro
         groups.setdefault((fmt.name, fmt.version), _Group(fmt)).lines = vsel
 
 
-def parse_textlog(data: bytes, *, messages: set[str] | None = None) -> ParsedLog:
+def parse_textlog(data: bytes, *, messages: set[str] | None = None, name: str = "<buffer>") -> ParsedLog:
     """Parse the bytes of a text DataFlash log.
 
     Parameters
@@ -379,7 +379,8 @@ def parse_textlog(data: bytes, *, messages: set[str] | None = None) -> ParsedLog
     data : bytes
         The whole file.
     messages : set of str, optional
-        Message names to keep (plus :data:`TEXT_METADATA`); ``None`` keeps every message.
+        Message names to keep (plus ``flightlog.formats.ALWAYS_READ["text"]``); ``None`` keeps
+        every message.
 
     Returns
     -------
@@ -394,9 +395,13 @@ def parse_textlog(data: bytes, *, messages: set[str] | None = None) -> ParsedLog
     if start < 0:
         issues.append(ParseIssue(ISSUE_BAD_LINE, 0, len(data), "no FMT line found; nothing read"))
         return ParsedLog(messages={}, formats={}, issues=issues, format="text")
+    preamble: tuple[str, ...] = ()
     if start > 0:
-        issues.append(ParseIssue(ISSUE_NOTE, 0, start, f"{start} byte(s) before the first FMT line ignored"))
-    wanted = None if messages is None else set(messages) | TEXT_METADATA
+        preamble = tuple(line.strip() for line in data[:start].decode("utf-8", errors="replace").splitlines()
+                         if line.strip())
+        issues.append(ParseIssue(ISSUE_NOTE, 0, start, f"{start} byte(s) before the first FMT line are no records "
+                                                       f"(kept as the log's banner: {'; '.join(preamble)[:120]!r})"))
+    wanted = None if messages is None else set(messages) | ALWAYS_READ["text"]
     lines = _Lines(data, start, delim)
     usable = _usable_lines(lines)
     idx, names, members, long_names = _name_keys(lines, usable)
@@ -414,14 +419,46 @@ def parse_textlog(data: bytes, *, messages: set[str] | None = None) -> ParsedLog
         entry = unknown.setdefault(lines.elements(line)[0], [0, lines.offset(line)])
         entry[0] += 1
     parts, time_lines, time_values = _convert_groups(groups, wanted, issues, lines)
+    time_lines, time_values, outlier_lines = _checked_times(time_lines, time_values, lines, issues)
     timed = _time_index(time_lines, time_values, lines.starts.size)
+    if timed is not None:
+        timed[outlier_lines] = np.nan  # their own stamps are not believed; later lines inherit
     if timed is None and parts:
-        issues.append(ParseIssue(ISSUE_TIME, None, 0, "no record carries a time (TimeUS, TimeMS or GPS T); "
+        timed = _gps_time_base(parts.get("GPS"), lines.starts.size, issues)
+    if timed is None and parts:
+        issues.append(ParseIssue(ISSUE_TIME, None, 0, "no record carries a time (TimeUS, TimeMS, GPS T or GPS Time); "
                                  "time_s is NaN"))
     frames = _frames(parts, timed)
     result_formats = _message_formats(formats, frames)
     _summarise(issues, lines.issues, unknown, extra)
-    return ParsedLog(messages=frames, formats=result_formats, issues=issues, format="text")
+    return ParsedLog(messages=frames, formats=result_formats, issues=issues, format="text", preamble=preamble)
+
+
+def _gps_time_base(pieces, nlines: int, issues: list[ParseIssue]):
+    """Fallback time base for logs without boot time (ArduCopter 3.0.x text logs): the GPS
+    records' time of week (``Time`` / ``TimeMS``, ms), as seconds since the first GPS record that
+    has one; every other record takes the time of the GPS record before it (leading ones: the
+    first). None when no GPS record has a time."""
+    if not pieces:
+        return None
+    own = np.concatenate([o for o, _ in pieces])
+    column = next((c for c in ("Time", "TimeMS") if all(c in v for _, v in pieces)), None)
+    if column is None:
+        return None
+    ms = np.concatenate([np.asarray(v[column], dtype=np.float64) for _, v in pieces])
+    order = np.argsort(own, kind="stable")
+    own, ms = own[order], ms[order]
+    ok = np.isfinite(ms) & (ms > 0)
+    if not ok.any():
+        return None
+    first = ms[ok][0]
+    ok &= ms >= first  # a week rollover or a bad fix would run time backwards: those rows inherit instead
+    seconds = (ms[ok] - first) / 1e3
+    issues.append(ParseIssue(ISSUE_TIME, None, 0,
+                             f"no record carries a boot time: time_s is seconds since the first GPS record's time "
+                             f"(GPS.{column} {first / 1e3:.3f} s into the GPS week); records without a time take "
+                             f"the time of the GPS record before them"))
+    return _time_index([own[ok]], [seconds], nlines)
 
 
 def _plan(groups, wanted) -> list[tuple[str, _Group, list[int], tuple[str, float] | None, bool]]:
@@ -431,10 +468,10 @@ def _plan(groups, wanted) -> list[tuple[str, _Group, list[int], tuple[str, float
     for (name, _version), group in sorted(groups.items(), key=lambda kv: kv[0]):
         columns = group.fmt.columns[: len(group.fmt.format)]
         keep = wanted is None or name in wanted
-        timing = _time_column(name, columns)
+        timing = time_column(name, columns, group.fmt.format, numeric=_INT_CHARS | _FLOAT_CHARS)
         if (not keep and timing is None) or not len(group.lines):
             continue
-        plan.append((name, group, [k for k, label in enumerate(columns) if keep or label == timing[0]],
+        plan.append((name, group, [k for k, label in enumerate(columns) if keep or label == timing.label],
                      timing, keep))
     return plan
 
@@ -528,16 +565,51 @@ def _convert_groups(groups, wanted, issues, lines: _Lines):
                 issues.append(ParseIssue(
                     ISSUE_BAD_LINE, lines.offset(own[first_bad]), 0,
                     f"{nbad} value(s) of {name}.{label} do not convert to "
-                    f"{'int' if fmt.format[k] in _INT_CHARS else 'float'}; set to NaN"))
-            values_of[label] = values
+                    f"{'a 64-bit int' if fmt.format[k] in _INT_CHARS else 'float'}; set to NaN"))
+            values_of[label] = _stored_dtype(values, fmt.format[k])
         if timing is not None:
-            seconds = np.asarray(values_of[timing[0]], dtype=np.float64) / timing[1]
+            # value / per_second, not value * 1e-6: text and binary logs give the same time_s
+            seconds = np.asarray(values_of[timing.label], dtype=np.float64) / timing.per_second
             good = np.isfinite(seconds)
             time_lines.append(own[good])
             time_values.append(seconds[good])
         if keep:
             parts.setdefault(name, []).append((own, values_of))
     return parts, time_lines, time_values
+
+
+def _stored_dtype(values, char: str):
+    """An integer column in the dtype a binary log stores ``char`` in (``B`` uint8, ``h`` int16
+    ...) when every value fits, so the same log read as text or binary gives the same dtypes
+    and text -> binary -> read keeps them; otherwise unchanged."""
+    if char not in _INT_CHARS or not isinstance(values, np.ndarray) or values.dtype.kind not in "iu":
+        return values
+    storage = STORAGE[char]
+    if values.dtype == storage:
+        return values
+    if values.size:
+        info = np.iinfo(storage)
+        lo, hi = values.min(), values.max()
+        if (lo < 0 and info.min == 0) or int(lo) < info.min or int(hi) > info.max:
+            return values
+    return values.astype(storage)
+
+
+def _checked_times(time_lines: list[np.ndarray], time_values: list[np.ndarray], lines: _Lines,
+                   issues: list[ParseIssue]) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
+    """Own times with the out-of-line ones left out (:mod:`flightlog.formats.timecheck`), and the
+    lines of those; ``time`` issues for them and for time running backwards."""
+    if not time_lines:
+        return time_lines, time_values, np.zeros(0, dtype=np.int64)
+    line = np.concatenate(time_lines)
+    seconds = np.concatenate(time_values)
+    order = np.argsort(line, kind="stable")
+    line, seconds = line[order], seconds[order]
+    check = check_times(seconds)
+    if check.outliers.any() or check.restarts.size:
+        issues.extend(time_issues(seconds, check, lines.starts[line], "line"))
+    keep = ~check.outliers
+    return [line[keep]], [seconds[keep]], line[check.outliers]
 
 
 def _time_index(time_lines: list[np.ndarray], time_values: list[np.ndarray], nlines: int):
@@ -576,7 +648,7 @@ def _frames(parts, timed) -> dict[str, pd.DataFrame]:
         if len(pieces) == 1 or _same_layout(pieces):
             values_of = {label: np.concatenate([v[label] for _, v in pieces]) if len(pieces) > 1 else values
                          for label, values in pieces[0][1].items()}
-            frame = pd.DataFrame({**values_of, "time_s": _time_of(own, timed)}, index=pd.RangeIndex(own.size))
+            frame = frame_of({**values_of, "time_s": _time_of(own, timed)}, own.size)
         else:
             frame = pd.concat([pd.DataFrame(v, index=pd.RangeIndex(o.size)) for o, v in pieces], ignore_index=True)
             frame["time_s"] = _time_of(own, timed)
@@ -631,35 +703,10 @@ def _joined(data: bytes, starts: np.ndarray, ends: np.ndarray) -> bytes:
 
 def _message_formats(formats: dict[str, _TextFormat], frames) -> dict[str, MessageFormat]:
     """MessageFormat per name, with units, multipliers and instance column from FMTU/UNIT/MULT."""
-    units: dict[str, str] = {}
-    mults: dict[str, float] = {}
-    if "UNIT" in frames and {"Id", "Label"} <= set(frames["UNIT"].columns):
-        for uid, label in zip(frames["UNIT"]["Id"].tolist(), frames["UNIT"]["Label"].tolist()):
-            if isinstance(uid, (int, np.integer)) and 0 <= uid < 0x110000:
-                units[chr(uid)] = str(label)
-    if "MULT" in frames and {"Id", "Mult"} <= set(frames["MULT"].columns):
-        for mid, value in zip(frames["MULT"]["Id"].tolist(), frames["MULT"]["Mult"].tolist()):
-            if isinstance(mid, (int, np.integer)) and 0 <= mid < 0x110000 and np.isfinite(value):
-                mults[chr(mid)] = round_multiplier(value)
-    fmtu: dict[int, tuple[str, str]] = {}
-    if "FMTU" in frames and {"FmtType", "UnitIds", "MultIds"} <= set(frames["FMTU"].columns):
-        f = frames["FMTU"]
-        for tid, uids, mids in zip(f["FmtType"].tolist(), f["UnitIds"].tolist(), f["MultIds"].tolist()):
-            if isinstance(tid, (int, np.integer)):
-                fmtu[int(tid)] = (str(uids), str(mids))
-    out: dict[str, MessageFormat] = {}
-    for name, fmt in formats.items():
-        unit_t: tuple[str, ...] = ()
-        mult_t: tuple[float | None, ...] = ()
-        instance = None
-        if fmt.type_id in fmtu:
-            uids, mids = fmtu[fmt.type_id]
-            unit_t = column_units(uids, len(fmt.columns), units)
-            mult_t = column_multipliers(mids, len(fmt.columns), mults)
-            instance = instance_column(uids, fmt.columns)
-        out[name] = MessageFormat(name=name, type_id=fmt.type_id, format=fmt.format, columns=fmt.columns,
-                                  length=fmt.length, units=unit_t, multipliers=mult_t, instance_column=instance)
-    return out
+    plain = {name: MessageFormat(name=name, type_id=fmt.type_id, format=fmt.format, columns=fmt.columns,
+                                 length=fmt.length)
+             for name, fmt in formats.items()}
+    return with_units(plain, frames)
 
 
 def _summarise(issues, bad_lines, unknown, extra) -> None:
@@ -679,4 +726,4 @@ def _summarise(issues, bad_lines, unknown, extra) -> None:
 
 def read_textlog(path, *, messages: set[str] | None = None) -> ParsedLog:
     """Read a text ``.log`` file; see :func:`parse_textlog`."""
-    return parse_textlog(Path(path).read_bytes(), messages=messages)
+    return read_parsed(path, lambda data, name: parse_textlog(data, messages=messages, name=name), mapped=False)

@@ -42,17 +42,17 @@ from typing import ClassVar, Mapping
 
 import numpy as np
 
-from flightlog.replay._kernel_cache import kernel
+from flightlog.jit import njit
+
 from flightlog.replay.ardupilot_gains import AsFlownGains, as_flown_gains
 from flightlog.replay.controllers.base import (
-    KERNEL_AS_FLOWN, M_ACC, MODE_ALTITUDE, MODE_IDLE, MODE_POSITION, O_AD_T, O_AE_T, O_AN_T, O_OUT_ROLL,
-    O_PITCH_D, O_RATE_P_D, O_ROLL_D, O_TAU_X, O_THROTTLE, O_THRUST, O_VD_T, O_VE_T, O_VN_T, O_YAW_D, R_AD,
-    R_AN, R_MODE, R_PD, R_PITCH, R_PITCH_RATE, R_PN, R_ROLL, R_ROLL_RATE, R_THROTTLE, R_VD, R_VN, R_YAW,
-    R_YAW_RATE, CompiledController, cancelling_output, flat_gains, idle_output, rate_integrators,
-    torque_per_unit_output,
+    KERNEL_AS_FLOWN, M_ACC, MODE_ALTITUDE, MODE_IDLE, MODE_POSITION, O_AD_T, O_AE_T, O_AN_T, O_VD_T,
+    O_VE_T, O_VN_T, R_AD, R_AN, R_PD, R_PITCH, R_PITCH_RATE, R_PN, R_ROLL, R_ROLL_RATE, R_THROTTLE, R_VD,
+    R_VN, R_YAW, R_YAW_RATE, CompiledController, attitude_output, begin_step, cancelling_output,
+    flat_gains, rate_integrators, rate_output, torque_per_unit_output,
 )
 from flightlog.replay.kernels import (
-    PID_SLOTS, clamp, lowpass2_step, lowpass_step, pid_step, pid_step_limited, shape_angle, sqrt_controller, wrap_pi, zero,
+    PID_SLOTS, clamp, lowpass2_step, pid_step, rate_axis, shape_angle, sqrt_controller, wrap_pi,
 )
 from flightlog.replay.plant import S_PD, S_PN, S_ROLL, S_ROLL_RATE, S_VD, S_VN
 from flightlog.replay.vehicle import GRAVITY_MPS2, VehicleParams
@@ -82,7 +82,7 @@ _MEM_GYRO = _MEM_SATURATED + 3  # gyro low-pass delay elements (2 per axis)
 _MEM_INIT = _MEM_GYRO + 6
 
 
-@kernel(inline=True)
+@njit(cache=True, inline="always")
 def _body_from_euler(phi, theta, x, y, z, axis):
     """Body-frame component ``axis`` of an Euler-rate-like vector (x, y, z) at attitude (phi, theta)."""
     if axis == 0:
@@ -92,14 +92,11 @@ def _body_from_euler(phi, theta, x, y, z, axis):
     return -math.sin(phi) * y + math.cos(theta) * math.cos(phi) * z
 
 
-@kernel
+@njit(cache=True)
 def as_flown_step(g, mem, meas, ref, dt, out):
     """One step of the as-flown ArduPilot controller (layouts in ``flightlog.replay.controllers.base``)."""
-    zero(out)
-    mode = int(ref[R_MODE])
+    mode = begin_step(mem, meas, ref, out)
     if mode == MODE_IDLE:
-        zero(mem)
-        idle_output(meas, out)
         return
     phi = meas[S_ROLL]
     theta = meas[S_ROLL + 1]
@@ -203,21 +200,13 @@ def as_flown_step(g, mem, meas, ref, dt, out):
             target = clamp(target, -lim, lim)
         gyro = lowpass2_step(mem, _MEM_GYRO + 2 * axis, _body_from_euler(phi, theta, dphi, dth, dpsi, axis),
                              g[G_GYRO_FILT], dt, first)
-        tf = lowpass_step(mem, _MEM_RATE_TARGET + axis, target, g[G_RAT_FLTT + axis], dt, first)
-        u = (pid_step_limited(mem, _MEM_RATE + axis * PID_SLOTS, tf - gyro, g[G_RAT_P + axis], g[G_RAT_I + axis],
-                              g[G_RAT_D + axis], g[G_RAT_IMAX + axis], g[G_RAT_FLTE + axis], g[G_RAT_FLTD + axis],
-                              1.0, dt, first, mem[_MEM_SATURATED + axis] > 0.5)
-             + g[G_RAT_FF + axis] * tf)
+        u, tf = rate_axis(mem, _MEM_RATE_TARGET + axis, _MEM_RATE + axis * PID_SLOTS, target, gyro,
+                          g[G_RAT_P + axis], g[G_RAT_I + axis], g[G_RAT_D + axis], g[G_RAT_FF + axis],
+                          g[G_RAT_IMAX + axis], g[G_RAT_FLTT + axis], g[G_RAT_FLTE + axis], g[G_RAT_FLTD + axis],
+                          dt, first, mem[_MEM_SATURATED + axis] > 0.5)
         mem[_MEM_SATURATED + axis] = 1.0 if abs(u) >= 1.0 else 0.0
-        u = clamp(u, -1.0, 1.0)
-        out[O_OUT_ROLL + axis] = u
-        out[O_TAU_X + axis] = u * g[G_TAU_UNIT + axis]
-        out[O_RATE_P_D + axis] = tf
-    out[O_ROLL_D] = roll_t
-    out[O_PITCH_D] = pitch_t
-    out[O_YAW_D] = wrap_pi(yaw_t)
-    out[O_THROTTLE] = throttle
-    out[O_THRUST] = throttle * g[G_TFULL]
+        rate_output(out, axis, u, g[G_TAU_UNIT + axis], tf)
+    attitude_output(out, roll_t, pitch_t, yaw_t, throttle, g[G_TFULL])
 
 
 class AsFlown(CompiledController):

@@ -14,14 +14,13 @@ import sys
 
 from flightlog.app.commands._common import check_output_file
 from flightlog.errors import UsageError
+from flightlog.replay.disturbance_help import SPEC_HELP
 
 SCENARIO_HELP = ("penstock: inspection mission in a 12.4 m / 64.3 m-elevation penstock (GPS-denied, "
                  "chimney airflow); outdoor-wind: the paper's force-5 position test in 9 m/s Dryden wind")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from flightlog.replay.disturbances import SPEC_HELP
-
     p = sub.add_parser("simulate", help="fly a synthetic mission and write it as a .bin log with its truth",
                        description="Fly a scenario mission with the replay plant (RK4, 400 Hz) and a controller, "
                                    "and write a DataFlash log (ArduCopter 4.x message layouts) plus "
@@ -31,7 +30,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, default=1500.0, metavar="S",
                    help="mission length from arming to the end of landing, s (default 1500; at least 180)")
     p.add_argument("--controller", default="hybrid", metavar="NAME",
-                   help="hybrid (adaptive backstepping + PID, default) or cascade-pid (ArduPilot structure)")
+                   help="hybrid (adaptive backstepping + PID, default), cascade-pid (ArduPilot structure, "
+                        "4.5 defaults) or as-flown (ArduPilot's controllers with input shaping and feed-forward)")
     p.add_argument("--vehicle", metavar="FILE.toml|PRESET",
                    help="vehicle TOML file or preset name (default penstock-quad)")
     p.add_argument("--disturbance", metavar="SPEC",
