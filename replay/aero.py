@@ -113,3 +113,58 @@ def gradient_torque_gains(vehicle: VehicleParams) -> np.ndarray:
 def span_m(vehicle: VehicleParams) -> float:
     """Rotor tip to rotor tip, m."""
     return 2.0 * (vehicle.arm_length_m + vehicle.rotor_radius_m)
+
+
+#: the axial-inflow thrust factor is limited to 1 -+ this (the plant's ``INFLOW_FACTOR_LIMIT``)
+INFLOW_FACTOR_LIMIT = 0.3
+
+
+def rotor_aero_terms(vehicle: VehicleParams, euler_rad: np.ndarray, air_velocity_ned_mps: np.ndarray,
+                     rotor_thrust_n: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The plant's rotor aerodynamics for a recorded flight, vectorised over samples.
+
+    The same model as ``flightlog.replay.plant.rotor_aero`` (rotor drag, its moment plus the
+    blade-flapping moment, axial inflow) with the sum of rotor speeds taken from the rotor
+    thrust, all rotors equal: ``S = sqrt(n T / k_T)``. The disturbance reconstruction subtracts
+    these terms so that a replay on a plant that has them does not count them twice.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    euler_rad : (n, 3) array
+        Roll, pitch, yaw, rad.
+    air_velocity_ned_mps : (n, 3) array
+        Velocity relative to the air, NED, m/s (the ground velocity when the wind is unknown).
+    rotor_thrust_n : (n,) array
+        ``k_T sum(w_i^2)``, the rotors' thrust before the inflow factor, N.
+
+    Returns
+    -------
+    force_ned_n : (n, 3) array
+        Rotor drag, NED, N.
+    moment_body_nm : (n, 3) array
+        Drag moment plus flapping moment about the body axes, N m (yaw 0).
+    thrust_factor : (n,) array
+        The inflow factor on rotor thrust and torques (1 -+ :data:`INFLOW_FACTOR_LIMIT`).
+    """
+    euler = np.asarray(euler_rad, dtype=np.float64)
+    vel = np.asarray(air_velocity_ned_mps, dtype=np.float64)
+    n = len(euler)
+    cphi, sphi = np.cos(euler[:, 0]), np.sin(euler[:, 0])
+    cth, sth = np.cos(euler[:, 1]), np.sin(euler[:, 1])
+    cpsi, spsi = np.cos(euler[:, 2]), np.sin(euler[:, 2])
+    rot = np.empty((n, 3, 3))  # body -> NED, ZYX Euler
+    rot[:, 0, 0], rot[:, 0, 1], rot[:, 0, 2] = cth * cpsi, sphi * sth * cpsi - cphi * spsi, cphi * sth * cpsi + sphi * spsi
+    rot[:, 1, 0], rot[:, 1, 1], rot[:, 1, 2] = cth * spsi, sphi * sth * spsi + cphi * cpsi, cphi * sth * spsi - sphi * cpsi
+    rot[:, 2, 0], rot[:, 2, 1], rot[:, 2, 2] = -sth, sphi * cth, cphi * cth
+    body = np.einsum("nji,nj->ni", rot, vel)
+    speed_sum = np.sqrt(vehicle.n_motors * np.maximum(np.asarray(rotor_thrust_n, dtype=np.float64), 0.0)
+                        / vehicle.thrust_coeff_n_s2)
+    k_h = vehicle.rotor_drag_n_per_rad_s_mps
+    k_m = vehicle.rotor_hub_height_m * k_h + vehicle.flapping_moment_nm_per_rad_s_mps
+    drag_body = np.column_stack([-k_h * speed_sum * body[:, 0], -k_h * speed_sum * body[:, 1], np.zeros(n)])
+    force = np.einsum("nij,nj->ni", rot, drag_body)
+    moment = np.column_stack([-k_m * speed_sum * body[:, 1], k_m * speed_sum * body[:, 0], np.zeros(n)])
+    factor = np.clip(1.0 + vehicle.inflow_thrust_gain_per_mps * body[:, 2],
+                     1.0 - INFLOW_FACTOR_LIMIT, 1.0 + INFLOW_FACTOR_LIMIT)
+    return force, moment, factor

@@ -69,9 +69,11 @@ def _settle_time(result: SimulationResult, liftoff_s: float, end_s: float) -> fl
 
 
 def flight_interval(result: SimulationResult) -> tuple[float | None, float | None]:
-    """(liftoff, touchdown) of the flight: the first airborne stretch (armed, off the ground) that
-    climbs at least :data:`MIN_FLIGHT_HEIGHT_M`, so a hop in gusts while waiting on the ground or
-    a bounce is not the flight. The loop's exact event times are kept when they bound that stretch."""
+    """(liftoff, touchdown) of the flight: liftoff starts the first airborne stretch (armed, off the
+    ground) that climbs at least :data:`MIN_FLIGHT_HEIGHT_M`, so a hop in gusts while waiting on the
+    ground is not the flight; touchdown ends the last airborne stretch after it, so the bounces of
+    a landing in gusts belong to the landing (the vehicle is down for good, as ArduPilot's land
+    detector decides). The loop's exact event times are kept when they bound the flight."""
     t = result.time_s
     airborne = result.armed & ~result.contact
     height = -result.state[:, S_PD]
@@ -81,7 +83,11 @@ def flight_interval(result: SimulationResult) -> tuple[float | None, float | Non
         if height[start:stop].max() < MIN_FLIGHT_HEIGHT_M:
             continue
         risen = start + int(np.argmax(height[start:stop] > LIFTOFF_HEIGHT_M))  # as the loop defines liftoff
-        liftoff, touchdown = float(t[risen]), (float(t[stop]) if stop < len(t) else None)
+        last_stop = stop
+        for later_start, later_stop in zip(edges[::2], edges[1::2]):
+            if later_start > start and height[later_start:later_stop].max() > LIFTOFF_HEIGHT_M:
+                last_stop = later_stop  # a bounce that leaves the ground (not a rotor-wash flicker)
+        liftoff, touchdown = float(t[risen]), (float(t[last_stop]) if last_stop < len(t) else None)
         if result.liftoff_s is not None and abs(result.liftoff_s - liftoff) <= step:
             liftoff = result.liftoff_s
         if touchdown is not None and result.touchdown_s is not None and abs(result.touchdown_s - touchdown) <= step:

@@ -40,6 +40,7 @@ import numpy as np
 
 from flightlog.jit import njit
 
+from flightlog.replay.aero import INFLOW_FACTOR_LIMIT
 from flightlog.replay.vehicle import GRAVITY_MPS2, MAX_MOTORS, VehicleParams
 
 # ------------------------------------------------------------------ state layout
@@ -61,8 +62,6 @@ P_DAMP = P_ALLOC + 4 * MAX_MOTORS  # body-rate damping roll, pitch, yaw (3), 1/s
 # rotor aerodynamics: on/off, k_h (N/((rad/s)(m/s))), moment coefficient h k_h + k_b (N m/((rad/s)(m/s))), k_in (1/(m/s))
 P_AERO_ON, P_RDRAG, P_AERO_MOMENT, P_INFLOW = P_DAMP + 3, P_DAMP + 4, P_DAMP + 5, P_DAMP + 6
 P_SIZE = P_DAMP + 7
-#: the axial-inflow thrust factor is limited to 1 -+ this
-INFLOW_FACTOR_LIMIT = 0.3
 
 # ------------------------------------------------------------------ exogenous input layout
 E_WIND = 0  # air velocity NED (3), m/s

@@ -34,6 +34,7 @@ from typing import ClassVar
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from flightlog.replay.aero import rotor_aero_terms
 from flightlog.replay.disturbances import DisturbanceContext, DisturbanceSeries
 from flightlog.replay.identify import AXES, first_order_lag
 from flightlog.replay.recorded import Channel, RecordedSignals
@@ -178,22 +179,37 @@ def reconstruct(rec: RecordedSignals, window_s: tuple[float, float], vehicle: Ve
     sigma_out = _sigma_s(rec.rate_outputs)
     u = np.column_stack([first_order_lag(_smooth_on(grid, rec.rate_outputs, i, sigma_out), dt, tau)
                          for i in range(3)])
-    d = (accel - coupling(rates, vehicle.inertia_kg_m2) - u * np.asarray(effectiveness_rad_s2)
-         + rates * np.asarray(vehicle.rate_damping_per_s))
+    inertia = np.asarray(vehicle.inertia_kg_m2)
     sources = {"attitude": rec.attitude.source, "rates": rec.rates.source, "outputs": rec.rate_outputs.source}
     linear = None
-    if translational and rec.velocity is not None and rec.throttle is not None:
+    aero_moment = np.zeros_like(rates)
+    aero_factor = np.ones(len(grid))
+    if rec.velocity is not None and rec.throttle is not None:
         sigma_v = _sigma_s(rec.velocity)
         vel = np.column_stack([_smooth_on(grid, rec.velocity, i, sigma_v) for i in range(3)])
-        acc = np.gradient(vel, grid, axis=0)
         yaw = _smooth_on(grid, rec.attitude, 2, sigma_att)
         thr = first_order_lag(_smooth_on(grid, rec.throttle, 0, _sigma_s(rec.throttle)), dt, tau)
         thrust = GRAVITY_MPS2 * thr / hover_throttle
-        re3 = np.column_stack([np.cos(roll) * np.sin(pitch) * np.cos(yaw) + np.sin(roll) * np.sin(yaw),
-                               np.cos(roll) * np.sin(pitch) * np.sin(yaw) - np.sin(roll) * np.cos(yaw),
-                               np.cos(roll) * np.cos(pitch)])
-        model = -thrust[:, None] * re3 - vel * (vehicle.drag_coeff_n_s_m / vehicle.mass_kg)
-        model[:, 2] += GRAVITY_MPS2
-        linear = acc - model
-        sources.update({"velocity": rec.velocity.source, "throttle": rec.throttle.source})
+        if _has_rotor_aero(vehicle):
+            # the plant's rotor aerodynamics on the recorded motion (wind unknown: it stays in d and D)
+            aero_force, aero_moment, aero_factor = rotor_aero_terms(
+                vehicle, np.column_stack([roll, pitch, yaw]), vel, thrust * vehicle.mass_kg)
+        if translational:
+            acc = np.gradient(vel, grid, axis=0)
+            re3 = np.column_stack([np.cos(roll) * np.sin(pitch) * np.cos(yaw) + np.sin(roll) * np.sin(yaw),
+                                   np.cos(roll) * np.sin(pitch) * np.sin(yaw) - np.sin(roll) * np.cos(yaw),
+                                   np.cos(roll) * np.cos(pitch)])
+            model = -(thrust * aero_factor)[:, None] * re3 - vel * (vehicle.drag_coeff_n_s_m / vehicle.mass_kg)
+            if _has_rotor_aero(vehicle):
+                model += aero_force / vehicle.mass_kg
+            model[:, 2] += GRAVITY_MPS2
+            linear = acc - model
+            sources.update({"velocity": rec.velocity.source, "throttle": rec.throttle.source})
+    d = (accel - coupling(rates, vehicle.inertia_kg_m2) - u * np.asarray(effectiveness_rad_s2) * aero_factor[:, None]
+         - aero_moment / inertia + rates * np.asarray(vehicle.rate_damping_per_s))
     return Reconstruction(grid, d, linear, sources)
+
+
+def _has_rotor_aero(vehicle: VehicleParams) -> bool:
+    return (vehicle.rotor_drag_n_per_rad_s_mps > 0 or vehicle.flapping_moment_nm_per_rad_s_mps > 0
+            or vehicle.inflow_thrust_gain_per_mps > 0)

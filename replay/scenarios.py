@@ -11,7 +11,9 @@
     vibration, estimator lag and delay). GPS-denied: no GPS messages are logged.
 ``outdoor-wind``
     The paper's force-5 position-loop test outdoors: the same climb / hold / landing with
-    the horizontal target held still, in 9 m/s wind with Dryden turbulence, GPS position.
+    the horizontal target held still, in 9 m/s wind with Dryden turbulence. Ideal sensors by
+    default (the known-truth flight the replay's identification is tested against);
+    ``sensors=OUTDOOR`` (``simulate --sensors outdoor-gps``) adds the GPS estimate's errors.
 
 Stage times scale with ``duration_s`` (1500 s by default: takeoff stage about 200 s, flight
 about 1050 s, landing about 250 s, as in the paper's Tables I-II split).
@@ -30,7 +32,7 @@ from flightlog.replay.controllers.base import MODE_POSITION, R_AN, R_MODE, R_PN,
 from flightlog.replay.disturbances import (
     ChimneyUpdraft, Clearance, DisturbanceSet, DrydenWind, GroundEffect, PipeProximity, RotorWashRecirculation,
 )
-from flightlog.replay.sensors import OUTDOOR, PENSTOCK, SensorModel
+from flightlog.replay.sensors import IDEAL, PENSTOCK, SensorModel
 from flightlog.replay.simulate import DEFAULT_DT_S, Reference
 from flightlog.replay.vehicle import VehicleParams, preset
 
@@ -381,7 +383,7 @@ def outdoor_wind(duration_s: float = 1500.0, *, vehicle: VehicleParams | None = 
         name="outdoor-wind", duration_s=duration_s, vehicle=vehicle or preset("penstock-quad"),
         disturbances=disturbances, arm_s=t["arm"], disarm_s=t["disarm"], log_end_s=t["end"],
         land_start_s=t["land"], modes=modes, stages=stages, plan=tuple(plan), pipe=None, gps=True,
-        sensors=OUTDOOR if sensors is None else sensors,
+        sensors=IDEAL if sensors is None else sensors,
         description=f"outdoor position hold in {wind_mps:g} m/s wind (Beaufort force 5) with Dryden turbulence",
     )
 

@@ -225,7 +225,7 @@ def test_replay_runs_are_added_to_stored_logs(tmp_path, capsys):
     document = json.loads(capsys.readouterr().out)
     assert [g["key"] for g in document["groups"]] == ["recorded", "hybrid (as_logged)", "cascade_pid (as_logged)"]
     assert document["baseline"] == "recorded"
-    assert set(document["replay_gains"]) == {"hybrid", "cascade_pid"}
+    assert set(document["replay_gains"]) == {"hybrid (as_logged)", "cascade_pid (as_logged)"}  # per group
     assert main(["compare", "--db", str(db), "--by", "label", "--runs", "recorded,cascade-pid", "--json"]) == 0
     document = json.loads(capsys.readouterr().out)
     assert [g["key"] for g in document["groups"]] == ["(no label)", "(no label) / cascade_pid (as_logged)"]

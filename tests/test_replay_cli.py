@@ -14,7 +14,7 @@ from flightlog.app.cli import main
 def simulated(tmp_path_factory):
     out = tmp_path_factory.mktemp("cli") / "short.bin"
     code = main(["simulate", "--scenario", "penstock", "--duration", "240", "--seed", "3", "--controller",
-                 "cascade-pid", "--disturbance", "none", "-o", str(out)])
+                 "cascade-pid", "--disturbance", "none", "--sensors", "ideal", "-o", str(out)])
     assert code == 0
     return out
 

@@ -20,6 +20,7 @@ from flightlog.jsonout import json_safe
 from flightlog.replay.log_replay import replay_log
 from flightlog.replay.mission import fly
 from flightlog.replay.scenarios import penstock
+from flightlog.replay.sensors import IDEAL
 
 from conftest import REAL_LOGS
 from helpers import section
@@ -56,8 +57,8 @@ def two_flight_frames(first, second, offset_s: float, north_m: float) -> dict:
 @pytest.fixture(scope="module")
 def missions():
     still = DisturbanceSet(())
-    first = fly(penstock(200.0, disturbances=still), "hybrid", seed=1)
-    second = fly(penstock(240.0, disturbances=still), "hybrid", seed=1)
+    first = fly(penstock(200.0, disturbances=still, sensors=IDEAL), "hybrid", seed=1)
+    second = fly(penstock(240.0, disturbances=still, sensors=IDEAL), "hybrid", seed=1)
     return first, second, first.scenario.disarm_s + GROUND_GAP_S
 
 
