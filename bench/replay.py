@@ -8,8 +8,9 @@ plant, and the sensor model (delay, estimator lag, gyro and accelerometer filter
 
 Prints, per controller:
 
-* ``loop``: the compiled closed loop alone (reference and disturbances prepared beforehand,
-  kernels already compiled) -- goal >= 1000x real time;
+* ``loop``: the compiled closed loop alone (reference, disturbances and sensor errors prepared
+  beforehand, kernels already compiled), with the penstock's disturbances, the rotor
+  aerodynamics and the sensor model on -- goal >= 1000x real time;
 * ``fly``: scenario -> reference -> disturbances -> loop -> log frames, in-process;
 * ``simulate CLI``: ``python -m flightlog simulate --scenario penstock -o OUT.bin`` end to end in
   a fresh process (imports, numba cache load, writing the .bin and the truth) -- goal >= 300x.
@@ -42,22 +43,30 @@ from flightlog.replay.simulate import REC_SIZE, prepare_run, run_loop  # noqa: E
 
 
 def time_loop(controller_name: str, repeats: int) -> tuple[float, float, float]:
+    """The compiled loop alone on the penstock scenario with everything on: its disturbances
+    (chimney flow with Dryden turbulence, recirculation, ceiling and walls, ground effect), the
+    plant's rotor aerodynamics and the penstock sensor model (delay, estimator lag, noise, filters)."""
     scenario = penstock()
     reference = scenario.reference()
     vehicle = scenario.vehicle
     ctrl = make_controller(controller_name, vehicle)
-    p = prepare_run(vehicle, reference, disturbances=scenario.disturbances, sensors=scenario.sensors,
-                    rng=np.random.default_rng(1))
+    prepared = prepare_run(vehicle, reference, disturbances=scenario.disturbances, sensors=scenario.sensors,
+                           rng=np.random.default_rng(1))
+    assert prepared.sensor[0] == 1.0 and len(scenario.disturbances.members) >= 4
     n = len(reference.time_s)
     record_every = 40
+    gains = np.ascontiguousarray(ctrl.packed_gains())
+    times = np.ascontiguousarray(reference.time_s, dtype=np.float64)
+    values = np.ascontiguousarray(reference.values)
+    armed = np.ascontiguousarray(reference.armed, dtype=np.bool_)
     best_wall, best_cpu = np.inf, np.inf
     for _ in range(repeats + 1):  # the first call loads the compiled kernels
         rec = np.zeros(((n + record_every - 1) // record_every, REC_SIZE))
         events = np.zeros(2, dtype=np.int64)
         wall0, cpu0 = time.perf_counter(), time.process_time()
-        run_loop(ctrl.kernel_id, ctrl.packed_gains(), np.zeros(MEM_SIZE), p.plant, initial_state(),
-                 reference.time_s, reference.values, p.ext, p.ext_every, reference.armed, reference.dt_s,
-                 record_every, rec, events, p.sensor, p.sens_err, p.ring_depth)
+        run_loop(int(ctrl.kernel_id), gains, np.zeros(MEM_SIZE), prepared.plant, initial_state(), times, values,
+                 prepared.ext, prepared.ext_every, armed, reference.dt_s, record_every, rec, events,
+                 prepared.sensor, prepared.sens_err, prepared.ring_depth)
         wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         best_wall, best_cpu = min(best_wall, wall), min(best_cpu, cpu)
     return float(reference.time_s[-1]), best_wall, best_cpu

@@ -273,7 +273,7 @@ class ChimneyUpdraft:
     kind: ClassVar[str] = "chimney"
     plant_flags: ClassVar[frozenset[str]] = frozenset()
     speed_mps: float = 6.5
-    turbulence_intensity: float = 0.15
+    turbulence_intensity: float = 0.30  # calibrated against real flights: docs/disturbance_calibration.md
     length_scale_m: float = 6.0
 
     def parameters(self, span_m: float) -> DrydenParameters:

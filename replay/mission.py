@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from flightlog.ardupilot import EV_ARMED, EV_DISARMED, EV_LAND_COMPLETE, EV_NOT_LANDED
+from flightlog.evaluation.phases import PhaseParameters
 from flightlog.jsonout import json_safe
 from flightlog.log import FlightLog
 from flightlog.replay.controllers.as_flown import AsFlown
@@ -24,17 +25,16 @@ from flightlog.replay.controllers.cascade_pid import CascadeGains, CascadePID
 from flightlog.replay.frames import (
     FIRST_RECORD_S, FRAME_BANNERS, EventRecord, flight_log, mission_frames, state_frames, vehicle_params_as_parm,
 )
-from flightlog.replay.plant import S_PD, S_PN, S_ROLL, S_VD, initial_state
+from flightlog.replay.plant import S_PD, S_PN, S_ROLL, initial_state
 from flightlog.replay.tuning import TuningEnvironment, controller_for, environment_of
 from flightlog.replay.scenarios import Scenario
 from flightlog.replay.simulate import DEFAULT_DT_S, LIFTOFF_HEIGHT_M, SENSED_SIZE, Reference, SimulationResult, simulate
 from flightlog.replay.vehicle import VehicleParams, vehicle_as_params
 
-#: truth-phase thresholds, the defaults of flightlog.evaluation.phases.PhaseParameters
-SETTLE_CLIMB_MPS = 0.3
-SETTLE_HOLD_S = 2.0
-MIN_FLIGHT_HEIGHT_M = 1.0
-PHASE_LEAD_S = 1.0
+#: truth-phase thresholds: the defaults of flightlog.evaluation.phases
+PHASE_PARAMETERS = PhaseParameters()
+MIN_FLIGHT_HEIGHT_M = PHASE_PARAMETERS.liftoff_height_m
+PHASE_LEAD_S = PHASE_PARAMETERS.takeoff_lead_s
 LOG_RATE_HZ = 10.0
 
 
@@ -55,17 +55,41 @@ class Mission:
 
 
 def _settle_time(result: SimulationResult, liftoff_s: float, end_s: float) -> float:
+    """End of the initial ascent on the true height, by ``flightlog.evaluation.phases``' rule: the
+    climb rate (height smoothed over ``smooth_s``) below ``climb_fraction`` of its own recent peak
+    (clipped to ``min_rate_mps``..``plateau_climb_mps``) for ``plateau_hold_s``, at least
+    ``liftoff_height_m`` up, and the height not still rising steadily (by ``settle_rise_m``
+    within ``settle_window_s``, never dipping)."""
+    p = PHASE_PARAMETERS
     t = result.time_s
+    step = result.dt_s * result.record_every
     height = -result.state[:, S_PD]
-    calm = np.abs(result.state[:, S_VD]) < SETTLE_CLIMB_MPS
-    ok = calm & (height >= MIN_FLIGHT_HEIGHT_M) & (t >= liftoff_s) & (t < end_s)
-    hold = max(1, int(round(SETTLE_HOLD_S / (result.dt_s * result.record_every))))
+    width = max(1, int(round(p.smooth_s / step)))
+    kernel = np.ones(width) / width
+    smooth = np.convolve(np.pad(height, (width // 2, width - 1 - width // 2), mode="edge"), kernel, mode="valid")
+    climb = np.gradient(smooth, t) if len(t) > 1 else np.zeros_like(smooth)
+    memory = max(1, int(round(p.climb_memory_s / step)))
+    peak = _window_max(np.maximum(climb, 0.0), memory)
+    limit = np.clip(p.climb_fraction * peak, p.min_rate_mps, p.plateau_climb_mps)
+    ahead = max(1, int(round(p.settle_window_s / step)))
+    later_max = _window_max(smooth[::-1], ahead)[::-1]
+    later_min = -_window_max(-smooth[::-1], ahead)[::-1]
+    rising = (later_max - smooth > p.settle_rise_m) & (later_min >= smooth - p.touchdown_band_m / 3)
+    calm = (climb < limit) & (t >= liftoff_s) & (t < end_s)
+    hold = max(1, int(round(p.plateau_hold_s / step)))
     run = 0
     for k in range(len(t)):
-        run = run + 1 if ok[k] else 0
-        if run >= hold:
-            return float(t[k - hold + 1])
+        run = run + 1 if calm[k] else 0
+        first = k - hold + 1
+        if run >= hold and height[first] >= MIN_FLIGHT_HEIGHT_M and not rising[first]:
+            return float(t[first])
     return float(end_s)
+
+
+def _window_max(values: np.ndarray, window: int) -> np.ndarray:
+    """Max of the last ``window`` samples (the current one included)."""
+    padded = np.concatenate((np.full(window - 1, -np.inf), values))
+    return np.lib.stride_tricks.sliding_window_view(padded, window).max(axis=1)
 
 
 def flight_interval(result: SimulationResult) -> tuple[float | None, float | None]:

@@ -50,7 +50,7 @@ MIN_DURATION_S = 180.0
 #: the chimney flow the paper measured near the vehicle, m/s, and its turbulence intensity
 #: (calibrated: docs/disturbance_calibration.md)
 CHIMNEY_SPEED_MPS = 6.5
-CHIMNEY_TURBULENCE = 0.15
+CHIMNEY_TURBULENCE = ChimneyUpdraft.turbulence_intensity
 #: flight-phase roll/pitch mean |error| of real flights (the shared logs' per-log medians), deg:
 #: the range the penstock scenario is calibrated into
 REAL_FLIGHT_ATTITUDE_ERROR_DEG = (0.66, 3.1)
