@@ -28,9 +28,11 @@ on the vehicle, the same for every controller:
    robustness tests: the test set still flown (not diverged, cost at most
    :data:`STABLE_COST_RATIO` x its own) with
    the attitude loop gain x1.5 (plant inertia / 1.5: the torque each output produces x1.5, the
-   gain-margin test at the plant input) and with 20 ms more measurement delay. For the chosen
-   gains the record also holds the x2 gain test and the delay margin (largest extra delay still
-   passing, by bisection to one step).
+   gain-margin test at the plant input) and on the plant off by the design's stated amounts
+   (:data:`ACCEPT_VARIANTS`, the robustness re-runs' variants: mass -+20 %, inertia -+40 %, motor
+   lag x2, 20 ms more measurement delay), the controller keeping the nominal vehicle. For the
+   chosen gains the record also holds the x2 gain test and the delay margin (largest extra delay
+   still passing, by bisection to one step).
 
 The result (:class:`TuningResult`: gains, cost and its terms, budget, margins) is stored with
 every run that used it. Deterministic: the same vehicle, environment and seed give the same
@@ -64,6 +66,7 @@ from flightlog.replay.controllers.hybrid_abs import HybridABS, HybridGains
 from flightlog.replay.disturbances import DisturbanceSet, DrydenWind, GroundEffect, RotorWashRecirculation
 from flightlog.replay.optimize import cma_es
 from flightlog.replay.plant import S_PN, S_ROLL, initial_state
+from flightlog.replay.robustness import STANDARD_VARIANTS
 from flightlog.replay.scenarios import PipeGeometry, penstock_disturbances
 from flightlog.replay.sensors import IDEAL, OUTDOOR, PENSTOCK, SensorModel
 from flightlog.replay.simulate import DEFAULT_DT_S, PreparedRun, Reference, prepare_run, run_prepared
@@ -71,7 +74,7 @@ from flightlog.replay.vehicle import VehicleParams
 
 logger = logging.getLogger(__name__)
 
-PROCEDURE = "flightlog.tuning/1"
+PROCEDURE = "flightlog.tuning/2"
 TUNINGS = ("as_logged", "matched")
 TUNED_CONTROLLERS = ("hybrid", "cascade_pid")
 DEFAULT_BUDGET = 160
@@ -80,6 +83,8 @@ DIVERGED_COST = 1000.0
 STABLE_COST_RATIO = 3.0
 GAIN_TEST_FACTORS = (1.5, 2.0)
 ACCEPT_DELAY_S = 0.02
+#: the plant variants every accepted candidate must fly (the robustness re-runs' standard set)
+ACCEPT_VARIANTS = tuple(v for v in STANDARD_VARIANTS if not v.nominal)
 MAX_DELAY_MARGIN_S = 0.2
 LOG2_BOUND = 4.0
 #: error scales of the cost: m for positions, deg for angles; effort per 0.1 of normalised output
@@ -187,16 +192,21 @@ class Margins:
     delay_margin_s : float
         Largest extra measurement delay that still passes, s (capped at 0.2 s).
     accepted : bool
-        Whether the gains passed the acceptance tests (x1.5 gain and 20 ms delay); False only
-        when no candidate did (the defaults are then kept and this says so).
+        Whether the gains passed the acceptance tests (x1.5 gain and every plant variant); False
+        only when no candidate did (the defaults are then kept and this says so).
+    plant_tests : dict
+        ``{"mass-20%": {"passed", "cost_ratio"}, ...}``: the test flight on each of
+        :data:`ACCEPT_VARIANTS` (cost ratio to the nominal plant's).
     """
 
     gain_tests: dict
     delay_margin_s: float
     accepted: bool
+    plant_tests: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {"gain_tests": self.gain_tests, "delay_margin_s": self.delay_margin_s, "accepted": self.accepted}
+        return {"gain_tests": self.gain_tests, "delay_margin_s": self.delay_margin_s, "accepted": self.accepted,
+                "plant_tests": self.plant_tests}
 
 
 @dataclass(frozen=True)
@@ -424,6 +434,20 @@ def _delay_test(controller: str, vehicle: VehicleParams, gains, env: TuningEnvir
     return _passes(cost, nominal)
 
 
+def _plant_tests(controller: str, vehicle: VehicleParams, gains, env: TuningEnvironment, seed: int,
+                 nominal: float, stop_at_failure: bool) -> tuple[dict, int]:
+    """The test flight on each of :data:`ACCEPT_VARIANTS` (the controller keeps ``vehicle``):
+    ``({variant: {"passed", "cost_ratio"}}, evaluations)``; stops at the first failure when asked."""
+    out: dict = {}
+    for variant in ACCEPT_VARIANTS:
+        problem = make_problem(vehicle, env, seed=seed, plant=variant.plant(vehicle), extra_delay_s=variant.extra_delay_s)
+        cost, _ = flight_cost(problem, build_controller(controller, vehicle, gains))
+        out[variant.name] = {"passed": bool(_passes(cost, nominal)), "cost_ratio": float(cost / nominal)}
+        if stop_at_failure and not out[variant.name]["passed"]:
+            break
+    return out, len(out)
+
+
 def delay_margin_s(controller: str, vehicle: VehicleParams, gains, env: TuningEnvironment, seed: int,
                    nominal: float, dt_s: float = DEFAULT_DT_S) -> tuple[float, int]:
     """(largest extra delay that passes, evaluations used): bisection over whole steps up to
@@ -465,9 +489,12 @@ def tune(controller: str, vehicle: VehicleParams, env: TuningEnvironment, *, bud
         gains = scaled_gains(controller, start, candidate.x)
         passed_gain, _ = _gain_test(controller, vehicle, gains, env, GAIN_TEST_FACTORS[0], seed, candidate.cost)
         margin_evals += 1
-        passed_delay = passed_gain and _delay_test(controller, vehicle, gains, env, ACCEPT_DELAY_S, seed, candidate.cost)
-        margin_evals += 1 if passed_gain else 0
-        if passed_gain and passed_delay:
+        passed_plants = False
+        if passed_gain:
+            plant_tests, used = _plant_tests(controller, vehicle, gains, env, seed, candidate.cost, True)
+            margin_evals += used
+            passed_plants = all(t["passed"] for t in plant_tests.values()) and len(plant_tests) == len(ACCEPT_VARIANTS)
+        if passed_gain and passed_plants:
             chosen = candidate
             break
         rejected += 1
@@ -483,11 +510,13 @@ def tune(controller: str, vehicle: VehicleParams, env: TuningEnvironment, *, bud
         gain_tests[f"x{factor:g}"] = {"passed": bool(passed), "cost_ratio": float(ratio)}
     margin, used = delay_margin_s(controller, vehicle, gains, env, seed, nominal)
     margin_evals += used
+    plant_tests, used = _plant_tests(controller, vehicle, gains, env, seed, nominal, False)
+    margin_evals += used
     return TuningResult(
         controller=controller, tuning="matched", gains=flat_gains(gains), environment=env.name, vehicle=vehicle.name,
         knobs={k.name: float(2.0 ** x) for k, x in zip(knobs, chosen.x)}, cost=float(nominal),
         start_cost=float(start_cost), cost_terms=terms, budget=budget, evaluations=len(search.evaluations),
-        margin_evaluations=margin_evals, seed=seed, margins=Margins(gain_tests, float(margin), accepted),
+        margin_evaluations=margin_evals, seed=seed, margins=Margins(gain_tests, float(margin), accepted, plant_tests),
         candidates_rejected=rejected)
 
 
@@ -617,6 +646,10 @@ def format_tuning(result: TuningResult | Mapping[str, Any]) -> str:
     margin = ""
     if m is not None:
         tests = ", ".join(f"gain {k} {'ok' if v['passed'] else 'FAILS'}" for k, v in m.gain_tests.items())
+        if m.plant_tests:
+            failed = [k for k, v in m.plant_tests.items() if not v["passed"]]
+            tests += (f", plant variants {'all ok' if not failed else 'FAIL: ' + ', '.join(failed)}"
+                      f" ({len(m.plant_tests)})")
         margin = f"; {tests}, delay margin {m.delay_margin_s * 1000:.1f} ms" + ("" if m.accepted else
                                                                             " (NO candidate passed: defaults kept)")
     return (f"{r.controller}: matched in the {r.environment} environment (cost {r.start_cost:.3g} -> {r.cost:.3g}, "

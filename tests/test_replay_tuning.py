@@ -73,6 +73,11 @@ def test_both_controllers_get_the_same_procedure_and_their_gains_costs_and_margi
         assert set(margins.gain_tests) == {"x1.5", "x2"}
         assert margins.accepted and margins.gain_tests["x1.5"]["passed"]
         assert margins.delay_margin_s >= tuning.ACCEPT_DELAY_S
+        # every stated plant variant flown by the accepted gains (the robustness re-runs' set)
+        assert list(margins.plant_tests) == ["mass-20%", "mass+20%", "inertia-40%", "inertia+40%", "motor-lag x2",
+                                             "delay+20ms"]
+        assert all(t["passed"] and t["cost_ratio"] > 0 for t in margins.plant_tests.values())
+        assert tuning.TuningResult.from_dict(result.to_dict()).margins == margins
     rebuilt = tuning.build_controller("hybrid", quad, tuning.gains_from_flat("hybrid", quad, tuned["hybrid"].gains))
     assert isinstance(rebuilt, HybridABS)
     assert tuning.flight_cost(tuning.make_problem(quad, tuning.environment("penstock")), rebuilt)[0] == pytest.approx(
