@@ -160,3 +160,31 @@ def test_recirculation_scales_with_the_pipe_and_the_ground(quad):
     assert out.thrust_scale.mean() == pytest.approx(1.0, abs=0.002)
     assert np.abs(out.torque_nm[:, :2]).mean() > 0  # differential inflow gives roll/pitch torques
     assert RotorWashRecirculation().sample(t[:10], np.random.default_rng(4)).torque_nm.any() == False  # noqa: E712
+
+
+def test_the_reconstruction_model_of_the_rotor_aerodynamics_is_the_plants(quad):
+    """aero.rotor_aero_terms (what the disturbance reconstruction subtracts) gives the plant's own
+    rotor drag, moment and inflow factor for equal rotors at any attitude and air velocity."""
+    from flightlog.replay.plant import S_PITCH, S_ROLL, pack_plant, rotor_aero
+
+    rng = np.random.default_rng(4)
+    p = pack_plant(quad, NO_GROUND)
+    euler = rng.uniform([-0.4, -0.4, -math.pi], [0.4, 0.4, math.pi], size=(20, 3))
+    air = rng.normal(0.0, 4.0, size=(20, 3))
+    omega = quad.hover_rotor_speed_rad_s * rng.uniform(0.7, 1.3, size=20)
+    thrust = quad.n_motors * quad.thrust_coeff_n_s2 * omega**2
+    force, moment, factor = aero.rotor_aero_terms(quad, euler, air, thrust)
+    for k in range(20):
+        x = hover(quad)
+        x[S_W0:S_W0 + quad.n_motors] = omega[k]
+        x[S_ROLL], x[S_PITCH], x[S_YAW] = euler[k]
+        x[S_VN:S_VN + 3] = air[k]
+        c, s = np.cos(euler[k]), np.sin(euler[k])
+        out = rotor_aero(x, neutral_input(), p, c[0], s[0], c[1], s[1], c[2], s[2])
+        np.testing.assert_allclose(force[k], out[:3], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(moment[k, :2], out[3:5], rtol=1e-12, atol=1e-12)
+        assert moment[k, 2] == 0.0 and factor[k] == pytest.approx(out[5], rel=1e-12)
+    # a climb through the rotors (body-down air velocity negative) lowers the thrust, and the factor is limited
+    _, _, f = aero.rotor_aero_terms(quad, np.zeros((2, 3)), np.array([[0.0, 0.0, -2.0], [0.0, 0.0, 100.0]]),
+                                    np.full(2, quad.weight_n))
+    assert f[0] == pytest.approx(1.0 - 2.0 * quad.inflow_thrust_gain_per_mps) and f[1] == 1.0 + aero.INFLOW_FACTOR_LIMIT
