@@ -93,9 +93,10 @@ def _window_max(values: np.ndarray, window: int) -> np.ndarray:
 
 
 def flight_interval(result: SimulationResult) -> tuple[float | None, float | None]:
-    """(liftoff, touchdown) of the flight: liftoff starts the first airborne stretch (armed, off the
-    ground) that climbs at least :data:`MIN_FLIGHT_HEIGHT_M`, so a hop in gusts while waiting on the
-    ground is not the flight; touchdown ends the last airborne stretch after it, so the bounces of
+    """(liftoff, touchdown) of the flight: liftoff starts the climb to :data:`MIN_FLIGHT_HEIGHT_M`
+    of the first airborne stretch (armed, off the ground) that reaches it, from the last time the
+    height was under the loop's liftoff height, so a hop or a skim just off the ground in gusts
+    before the climb is not the flight; touchdown ends the last airborne stretch after it, so the bounces of
     a landing in gusts belong to the landing (the vehicle is down for good, as ArduPilot's land
     detector decides). The loop's exact event times are kept when they bound the flight."""
     t = result.time_s
@@ -106,7 +107,12 @@ def flight_interval(result: SimulationResult) -> tuple[float | None, float | Non
     for start, stop in zip(edges[::2], edges[1::2]):
         if height[start:stop].max() < MIN_FLIGHT_HEIGHT_M:
             continue
-        risen = start + int(np.argmax(height[start:stop] > LIFTOFF_HEIGHT_M))  # as the loop defines liftoff
+        # the climb that became the flight: from the last time under LIFTOFF_HEIGHT_M before the
+        # height first reached MIN_FLIGHT_HEIGHT_M (hops and skimming just off the ground in gusts
+        # before it are not the flight)
+        up = start + int(np.argmax(height[start:stop] >= MIN_FLIGHT_HEIGHT_M))
+        low = np.flatnonzero(height[start:up] <= LIFTOFF_HEIGHT_M)
+        risen = start + (int(low[-1]) + 1 if low.size else 0)
         last_stop = stop
         for later_start, later_stop in zip(edges[::2], edges[1::2]):
             if later_start > start and height[later_start:later_stop].max() > LIFTOFF_HEIGHT_M:

@@ -28,7 +28,7 @@ import numpy as np
 
 from flightlog.ardupilot import mode_number
 from flightlog.errors import UsageError
-from flightlog.replay.controllers.base import MODE_POSITION, R_AN, R_MODE, R_PN, R_SIZE, R_VN, R_YAW
+from flightlog.replay.controllers.base import MODE_IDLE, MODE_POSITION, R_AN, R_MODE, R_PN, R_SIZE, R_VN, R_YAW
 from flightlog.replay.disturbances import (
     ChimneyUpdraft, Clearance, DisturbanceSet, DrydenWind, GroundEffect, PipeProximity, RotorWashRecirculation,
 )
@@ -183,6 +183,10 @@ class Scenario:
         Whether the vehicle has GPS (the penstock has none).
     sensors : SensorModel
         What the controller measures (``flightlog.replay.sensors``).
+    takeoff_s : float or None
+        Armed at ground idle until then (seconds since boot): the motors at their minimum speed and
+        the controller's memory held reset (``MODE_IDLE``), as ArduPilot's motors wait at ground
+        idle for the takeoff; None = the controller flies from arming.
     """
 
     name: str
@@ -200,6 +204,7 @@ class Scenario:
     gps: bool = True
     description: str = ""
     sensors: SensorModel = field(default_factory=SensorModel)
+    takeoff_s: float | None = None
 
     def reference(self, dt_s: float = DEFAULT_DT_S) -> Reference:
         """The reference on a grid of step ``dt_s`` from boot (t = 0) to the end of the log."""
@@ -227,6 +232,8 @@ class Scenario:
             values[:, R_AN + axis] = np.gradient(vel, dt_s)
         values[:, R_YAW] = 0.0
         values[:, R_MODE] = MODE_POSITION
+        if self.takeoff_s is not None:
+            values[time_s < self.takeoff_s, R_MODE] = MODE_IDLE
         armed = (time_s >= self.arm_s) & (time_s < self.disarm_s)
         return Reference(time_s, values, armed, tangent, clearance)
 
@@ -354,7 +361,7 @@ def penstock(duration_s: float = 1500.0, *, vehicle: VehicleParams | None = None
         name="penstock", duration_s=duration_s, vehicle=vehicle or preset("penstock-quad"),
         disturbances=disturbances, arm_s=t["arm"], disarm_s=t["disarm"], log_end_s=t["end"],
         land_start_s=t["land"], modes=modes, stages=tuple(stages), plan=tuple(plan), pipe=pipe, gps=False,
-        sensors=PENSTOCK if sensors is None else sensors,
+        sensors=PENSTOCK if sensors is None else sensors, takeoff_s=t["climb"],
         description=(f"penstock inspection: {pipe.diameter_m:g} m pipe, {pipe.elevation_m:g} m elevation, "
                      f"{reach:.0f} m of {total_length:.0f} m traversed out and back"),
     )
@@ -383,7 +390,7 @@ def outdoor_wind(duration_s: float = 1500.0, *, vehicle: VehicleParams | None = 
         name="outdoor-wind", duration_s=duration_s, vehicle=vehicle or preset("penstock-quad"),
         disturbances=disturbances, arm_s=t["arm"], disarm_s=t["disarm"], log_end_s=t["end"],
         land_start_s=t["land"], modes=modes, stages=stages, plan=tuple(plan), pipe=None, gps=True,
-        sensors=IDEAL if sensors is None else sensors,
+        sensors=IDEAL if sensors is None else sensors, takeoff_s=t["climb"],
         description=f"outdoor position hold in {wind_mps:g} m/s wind (Beaufort force 5) with Dryden turbulence",
     )
 
