@@ -234,7 +234,15 @@ def test_replay_section_when_asked(logs_dir):
     assert "replay" in report.document
     if report.document["replay"] is not None:
         assert report.document["replay"]["schema"] == "flightlog.replay/2"
-        assert "Fidelity" in section(report.html, "replay")
+        runs = report.document["replay"]["runs"]
+        replay = section(report.html, "replay")
+        assert "Does the model explain this flight?" in replay
+        # the self-replay was asked for, but this log has no RATE outputs: nothing to reconstruct from
+        assert any("as_flown (self-replay) not run" in i["message"] for i in report.document["replay"]["issues"])
+        assert [r["name"] for r in runs] == ["recorded", "hybrid", "cascade_pid"]
+        assert {r["role"] for r in runs[1:]} == {"still_air"}
+        assert "no disturbance could be reconstructed, so there is no self-replay" in replay
+        assert "Not supported:" in replay
     else:
         assert "Not available:" in section(report.html, "replay")
 
@@ -251,7 +259,8 @@ def test_every_real_log_gets_a_report(path):
 
 
 def test_replay_section_from_a_replay_result(logs_dir):
-    """The replay section renders a typed ReplayResult: fidelity, side-by-side metrics, overlays."""
+    """The replay section renders a typed ReplayResult; without a self-replay nothing shows that
+    the model explains the flight, so the counterfactual's numbers are masked, the recorded ones not."""
     import dataclasses
 
     from flightlog.app.report import analyse, build_context, render
@@ -266,13 +275,15 @@ def test_replay_section_from_a_replay_result(logs_dir):
     inputs = dataclasses.replace(inputs, replay_requested=("hybrid",), replay=result)
     html = render(build_context(log, inputs, max_figure_flights=1))
     replay = section(html, "replay")
-    assert 'data-value="0.123456789"' in replay and "0.1235 m" in replay
+    assert "the self-replay (as_flown) did not run" in replay
     assert "hybrid mean |e|" in replay and "recorded RMSE" in replay
     assert "Flight 1: recorded vs simulated" in replay
-    assert figure_count(replay) == 3  # the overlay, and the fidelity in m and in deg (one axis per unit)
-    assert "Fidelity: simulated vs recorded actual (m)" in replay and "(deg)" in replay
+    assert figure_count(replay) == 1  # the overlay, without the unsupported hybrid traces
+    assert "Counterfactual traces are left out" in replay
     want = ev.flights[0].phases[1].metrics[0].stats.mean_abs_error
-    assert f'data-value="{want!r}"' in replay
+    assert f'data-value="{want!r}"' in replay  # the recorded number
+    assert replay.count("not supported</td>") == 2 * sum(
+        1 for pe in ev.flights[0].phases for m in pe.metrics if m.axis in ("x", "y", "z", "alt", "roll", "pitch", "yaw"))
 
 
 def test_cli_replay_with_vehicle_file(logs_dir, tmp_path):
@@ -285,9 +296,11 @@ def test_cli_replay_with_vehicle_file(logs_dir, tmp_path):
     doc = json.loads(out.with_suffix(".json").read_text())
     assert doc["schema"] == "flightlog.metrics/1"
     assert doc["replay"]["schema"] == "flightlog.replay/2"
-    assert [r["name"] for r in doc["replay"]["runs"]] == ["recorded", "hybrid"]
+    assert [r["name"] for r in doc["replay"]["runs"]] == ["recorded", "hybrid"]  # as_flown asked, no RATE to run it
+    assert any("as_flown (self-replay) not run" in i["message"] for i in doc["replay"]["issues"])
     html = out.read_text()
-    assert "Fidelity" in section(html, "replay")
+    assert "Does the model explain this flight?" in section(html, "replay")
+    assert "Vehicle: " in section(html, "replay")  # the --vehicle file, not an identified one
 
 
 def test_build_context_is_pure(logs_dir, tmp_path):

@@ -25,7 +25,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="the HTML file to write (default: <log name>.html in the current folder); "
                         "FILE.json is written beside it")
     p.add_argument("--replay", metavar="RUNS",
-                   help="also replay the setpoints through these controllers: hybrid, cascade-pid (comma-separated)")
+                   help="also replay the setpoints through these controllers: hybrid, cascade-pid, as-flown "
+                        "(comma-separated); as-flown (ArduPilot with the log's gains: the self-replay that says "
+                        "whether the model explains the flight) always runs first, as in 'flightlog replay'")
     p.add_argument("--phases", metavar="SPEC",
                    help="explicit phases in seconds since boot, e.g. takeoff=0:200,flight=200:1250,land=1250:1500")
     p.add_argument("--vehicle", metavar="FILE.toml", help="vehicle parameters for the replay (TOML)")

@@ -92,6 +92,17 @@ def parse_replay_list(text: str | None) -> tuple[str, ...]:
         raise UsageError(f"--replay: {exc}") from None
 
 
+#: the run that says whether the model explains the flight; the report always flies it first
+SELF_REPLAY = "as_flown"
+
+
+def with_self_replay(runs: Sequence[str]) -> tuple[str, ...]:
+    """``runs`` with the self-replay (``as_flown``) first, as ``flightlog replay`` runs it by
+    default: without it nothing says whether the counterfactual numbers mean anything. Empty
+    stays empty (no replay asked)."""
+    return tuple(dict.fromkeys((SELF_REPLAY,) + tuple(runs))) if runs else ()
+
+
 def analyse(log: FlightLog, *, phases_spec: str | None = None, replay: Sequence[str] = (),
             vehicle_file: str | None = None, disturbance: str | None = None,
             thresholds: VerdictThresholds = DEFAULT_THRESHOLDS,
@@ -99,7 +110,8 @@ def analyse(log: FlightLog, *, phases_spec: str | None = None, replay: Sequence[
     """Evaluate ``log`` once (and replay it when asked), keeping the typed results.
 
     A log without any desired/actual pair still gets a report: its flights come from the phase
-    segmentation alone, with no metrics, and the report says why. ``thresholds`` are the
+    segmentation alone, with no metrics, and the report says why. A replay always includes the
+    self-replay (:func:`with_self_replay`). ``thresholds`` are the
     verdict's (:class:`~flightlog.evaluation.verdict.VerdictThresholds`).
     """
     say = progress or (lambda stage: None)
@@ -114,9 +126,10 @@ def analyse(log: FlightLog, *, phases_spec: str | None = None, replay: Sequence[
         sha256 = None
     notes: list[str] = []
     result = None
+    replay = with_self_replay(replay)
     if replay:
         say("replay")
-        result, replay_notes = _run_replay(log, tuple(replay), None if phases_spec else ev, vehicle_file,
+        result, replay_notes = _run_replay(log, replay, None if phases_spec else ev, vehicle_file,
                                            disturbance)
         notes += replay_notes
         if phases_spec and result is not None:

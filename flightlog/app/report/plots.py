@@ -277,13 +277,20 @@ def small_multiples(panels: Sequence[XYPanel], *, alt: str, caption: str = "", n
 
 def bars(groups: Sequence[str], series: dict[str, Sequence[float | None]], *, y_label: str, alt: str,
          caption: str = "", colours: Sequence[str] | None = None, reference: float | None = None,
-         height: float = 220.0) -> Figure:
+         height: float = 220.0, ranges: dict[str, Sequence[tuple[float | None, float | None] | None]] | None = None,
+         missing: dict[str, Sequence[str]] | None = None) -> Figure:
     """Grouped bars: one group per entry of ``groups``, one bar per series (None: no bar, "n/a").
 
-    ``reference`` draws a dashed horizontal line (e.g. ratio 1 = an ideal follower)."""
+    ``reference`` draws a dashed horizontal line (e.g. ratio 1 = an ideal follower). ``ranges``
+    (per series, per group ``(low, high)`` or None) draws each bar's uncertainty band over it;
+    ``missing`` (per series, per group) is the text written where a bar has no value (default "n/a")."""
     colours = tuple(colours) if colours else svg.SIM_COLOURS
+    ranges = ranges or {}
+    missing = missing or {}
     xl, xr, yt, yb = MARGIN_L, svg.WIDTH - MARGIN_R, 14.0, height - 40.0
     values = [v for vs in series.values() for v in vs if v is not None and math.isfinite(v)]
+    values += [v for rs in ranges.values() for r in rs if r is not None for v in r
+               if v is not None and math.isfinite(v)]
     top = max(values + ([reference] if reference is not None else []) + [0.0]) or 1.0
     ys = svg.Scale(0.0, top * 1.08, yb, yt)
     out = []
@@ -298,9 +305,20 @@ def bars(groups: Sequence[str], series: dict[str, Sequence[float | None]], *, y_
             v = vals[g] if g < len(vals) else None
             bx = gx + k * bw
             if v is None or not math.isfinite(v):
-                out.append(svg.text(bx + bw / 2, yb - 4, "n/a", cls="tk", anchor="middle"))
+                texts = missing.get(sname) or ()
+                label = texts[g] if g < len(texts) and texts[g] else "n/a"
+                out.append(svg.text(bx + bw / 2, yb - 4, label, cls="tk", anchor="middle",
+                                    transform=f"rotate(-90 {svg.num(bx + bw / 2 + 3)} {svg.num(yb - 4)})"
+                                    if len(label) > 3 else None))
                 continue
             out.append(svg.rect(bx, ys(v), bw * 0.92, yb - ys(v), fill=colours[k % len(colours)]))
+            spans = ranges.get(sname) or ()
+            span = spans[g] if g < len(spans) else None
+            if span is not None and all(s is not None and math.isfinite(s) for s in span):
+                lo, hi = ys(min(span)), ys(max(span))
+                out.append(svg.rect(bx + bw * 0.16, hi, bw * 0.6, max(lo - hi, 1.0), class_="band"))
+                for y_px in (lo, hi):
+                    out.append(svg.line(bx + bw * 0.1, y_px, bx + bw * 0.82, y_px, class_="whisker"))
         out.append(svg.text(xl + g * gw + gw / 2, yb + 14, name, cls="tk", anchor="middle"))
     if reference is not None:
         out.append(svg.line(xl, ys(reference), xr, ys(reference), class_="ref"))
