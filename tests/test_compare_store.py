@@ -314,7 +314,7 @@ def test_a_version_1_database_is_migrated_with_its_data(tmp_path):
     con.commit()
     con.close()
     with ResultStore(db) as store:
-        assert store.schema_version == schema.SCHEMA_VERSION == 2
+        assert store.schema_version == schema.SCHEMA_VERSION == 3
         rows = store.metric_rows()
         assert rows[["run_id", "run", "tuning", "robustness", "mean_abs_error"]].values.tolist() == [
             [7, "recorded", "", "", 0.5]]

@@ -16,5 +16,9 @@ GROUP_BY = ("firmware", "gains", "params", "label", "dir", "run", "tuning", "rob
 STATISTICS = ("mean_abs_error", "std_error", "percent_of_mean_actual", "bias", "rmse",
               "max_abs_error", "p95_abs_error")
 
+#: ``compare --metric`` statistics of the replay's fidelity per flight and axis (the store's
+#: ``fidelity`` rows, phase ``replay``): ``ratio`` = rmse(simulated vs recorded) / rmse(setpoint vs recorded)
+FIDELITY_STATISTICS = ("ratio",)
+
 #: ``--replay`` run names (CLI spelling -> stored run name), from the replay's controller table
 REPLAY_RUNS = spelling_table()

@@ -26,6 +26,7 @@ from flightlog.app.batch.grouping import (assign_groups, group_details, group_lo
 from flightlog.app.batch.params import GAIN_PATTERN, VOLATILE_PATTERN
 from flightlog.app.batch.results import RECORDED
 from flightlog.app.batch.store import STATISTICS, ResultStore
+from flightlog.app.choices import FIDELITY_STATISTICS
 from flightlog.errors import UsageError
 
 SCHEMA = "flightlog.compare/2"
@@ -41,15 +42,19 @@ def compare_store(store: ResultStore, *, by: str = "firmware", statistic: str = 
                   phases: Sequence[str] | None = None, runs: Sequence[str] | None = None) -> dict[str, Any]:
     """Group the stored flights ``by`` a key and compare them; returns the comparison document.
 
+    ``statistic`` is a tracking statistic of the stored metrics (:data:`STATISTICS`) or a replay
+    fidelity statistic (:data:`~flightlog.app.choices.FIDELITY_STATISTICS`: ``ratio`` per
+    replayed flight and axis, phase ``replay``; not paired with the recorded run, which has none).
     ``axes`` / ``phases`` / ``runs`` restrict the comparison to those axes (``roll``, ``alt``,
     ...), phases (``takeoff``, ``flight``, ``land``) and runs (``recorded``, ``hybrid``,
     ``cascade_pid``); the multiple-test adjustment then covers only the cells compared. Raises
     :class:`~flightlog.errors.UsageError` for an unknown statistic, baseline, axis, phase or run,
     or an option out of range.
     """
-    if statistic not in STATISTICS:
-        raise UsageError(f"--metric must be one of {', '.join(STATISTICS)}, not {statistic!r}")
-    all_rows = store.metric_rows()
+    fidelity = statistic in FIDELITY_STATISTICS
+    if statistic not in STATISTICS and not fidelity:
+        raise UsageError(f"--metric must be one of {', '.join(STATISTICS + FIDELITY_STATISTICS)}, not {statistic!r}")
+    all_rows = fidelity_metric_rows(store) if fidelity else store.metric_rows()
     rows = all_rows
     for column, wanted, option in (("axis", axes, "--axes"), ("phase", phases, "--phases"), ("run", runs, "--runs")):
         if wanted:
@@ -60,8 +65,10 @@ def compare_store(store: ResultStore, *, by: str = "firmware", statistic: str = 
             rows = rows[rows[column].isin(list(wanted))]
     failures = store.failures().to_dict("records")
     selected = rows
-    rows, unpaired = paired_with_recorded(rows)
-    excluded = excluded_logs(store.logs(), all_rows, selected, rows)
+    rows, unpaired = (rows, 0) if fidelity else paired_with_recorded(rows)
+    excluded = excluded_logs(store.logs(), all_rows, selected, rows,
+                             NO_FIDELITY if fidelity else "flights without a tracking metric (no desired/actual "
+                                                          "pair in them)")
     if rows.empty:
         document = _empty_document(by, statistic, store, failures)
         document["excluded_logs"] = excluded
@@ -89,6 +96,18 @@ def compare_store(store: ResultStore, *, by: str = "firmware", statistic: str = 
     return document
 
 
+#: why a log is in no group of a fidelity comparison when it has no fidelity row
+NO_FIDELITY = ("no replay fidelity stored (replay it: flightlog batch --replay as-flown,...; a log without RATE "
+               "outputs has no self-replay)")
+
+
+def fidelity_metric_rows(store: ResultStore) -> pd.DataFrame:
+    """The stored replay fidelity as metric rows (phase ``replay``, quantity ``fidelity``): one per
+    run, flight and axis; the ratio is dimensionless (unit ``1``)."""
+    rows = store.fidelity_rows()
+    return rows.assign(unit="1") if not rows.empty else rows
+
+
 def paired_with_recorded(rows: pd.DataFrame) -> tuple[pd.DataFrame, int]:
     """Keep a replay run's metric only where the recorded run of the same log has the same
     (flight, phase, axis, quantity); returns (rows, number left out)."""
@@ -102,10 +121,12 @@ def paired_with_recorded(rows: pd.DataFrame) -> tuple[pd.DataFrame, int]:
 
 
 def excluded_logs(logs: pd.DataFrame, all_rows: pd.DataFrame, selected: pd.DataFrame,
-                  compared: pd.DataFrame) -> list[dict]:
+                  compared: pd.DataFrame,
+                  no_metric: str = "flights without a tracking metric (no desired/actual pair in them)") -> list[dict]:
     """The stored logs that are in no group, each with its path, name and the reason
     (``all_rows``: every stored metric; ``selected``: those of the chosen runs, phases and axes;
-    ``compared``: those left after keeping replays only where the recorded flight has a metric)."""
+    ``compared``: those left after keeping replays only where the recorded flight has a metric;
+    ``no_metric``: the reason of a log with flights but none of ``all_rows``)."""
     if logs.empty:
         return []
 
@@ -120,7 +141,7 @@ def excluded_logs(logs: pd.DataFrame, all_rows: pd.DataFrame, selected: pd.DataF
         if not log["n_flights"]:
             reason = "no flight (no armed interval with lift-off)"
         elif log["id"] not in with_metrics:
-            reason = "flights without a tracking metric (no desired/actual pair in them)"
+            reason = no_metric
         elif log["id"] not in in_selection:
             reason = "no metric in the selected runs, phases and axes"
         else:

@@ -27,8 +27,10 @@ class LogTask:
 class RunResult:
     """One evaluated run of a log: the recorded flight or a replay through one controller.
 
-    ``document`` holds ``{"flights": [...]}`` in the flightlog.metrics/1 shape; ``gains`` the
-    controller gains the run used; ``fidelity`` (replay only) ``{axis: {"rmse", "unit"}}``.
+    ``document`` holds ``{"flights": [...]}`` in the flightlog.metrics/1 shape (a replay run's
+    flights also carry ``fidelity`` and ``spread`` per axis, and the document its ``role`` and
+    ``vehicle``: :func:`flightlog.app.batch.replayrows.run_document`); ``gains`` the controller
+    gains the run used; ``fidelity`` (replay only) over all flights ``{axis: {"rmse", "ratio", ...}}``.
     ``tuning`` names how the run's gains were chosen (e.g. ``"as_logged"``, ``"matched"``) and
     ``robustness`` the plant variant it flew (e.g. ``"mass+20%"``); ``""`` = not stated / nominal.
     A log holds one run per (name, tuning, robustness); comparisons group by them.

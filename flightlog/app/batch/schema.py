@@ -2,19 +2,25 @@
 
 The current version is described in :mod:`flightlog.app.batch.store`; version 2 added the log's
 ``replicate`` and the run dimensions ``tuning`` and ``robustness`` (a log may then hold several
-runs of one controller: one per tuning and plant variant). A migration ``MIGRATIONS[v]`` brings a
+runs of one controller: one per tuning and plant variant); version 3 the replay fields of
+``flightlog.replay/2`` in rows of their own (:mod:`flightlog.app.batch.replayrows`): the run's
+``role`` and ``vehicle_source``, per flight and axis the ``fidelity`` (rmse, baseline_rmse, ratio,
+tracking_rmse, n, the tracking spread) and the identified ``vehicle_estimates``, filled from the
+stored documents of the runs already there. A migration ``MIGRATIONS[v]`` brings a
 database from version ``v - 1`` to ``v`` inside the caller's transaction; :func:`migrate` applies
 the missing ones in order and refuses a database whose version is newer than this code knows.
 """
 
 from __future__ import annotations
 
+import json
 import sqlite3
 from typing import Callable
 
+from flightlog.app.batch.replayrows import insert_rows
 from flightlog.errors import StoreError, StoreVersionError
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 
 _SCHEMA_V1 = """
@@ -151,10 +157,67 @@ def _to_v2(con: sqlite3.Connection) -> None:
         raise StoreError(f"migration to schema version 2 left {len(broken)} dangling reference(s); nothing was changed")
 
 
+_REPLAY_V3 = """
+ALTER TABLE runs ADD COLUMN role TEXT;
+ALTER TABLE runs ADD COLUMN vehicle_source TEXT;
+CREATE TABLE fidelity (
+    id INTEGER PRIMARY KEY,
+    run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
+    flight_index INTEGER NOT NULL,
+    axis TEXT NOT NULL,
+    unit TEXT,
+    rmse REAL,
+    baseline_rmse REAL,
+    ratio REAL,
+    tracking_rmse REAL,
+    n INTEGER,
+    spread_low REAL,
+    spread_high REAL,
+    spread_variants INTEGER NOT NULL DEFAULT 0
+);
+CREATE INDEX fidelity_run ON fidelity(run_id);
+CREATE TABLE vehicle_estimates (
+    run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
+    name TEXT NOT NULL,
+    value REAL,
+    low REAL,
+    high REAL,
+    unit TEXT,
+    provenance TEXT,
+    source TEXT,
+    note TEXT,
+    PRIMARY KEY (run_id, name)
+) WITHOUT ROWID;
+CREATE VIEW fidelity_rows AS
+    SELECT l.id AS log_id, l.sha256, l.path, l.name AS log_name, l.directory, l.format,
+           l.vehicle, l.firmware, l.firmware_version, l.param_hash, l.gains_hash, l.label,
+           l.replicate, l.tool_version, l.report_path, r.id AS run_id, r.name AS run, r.role,
+           r.tuning, r.robustness, r.gains_json, r.vehicle_source,
+           f.flight_index, 'replay' AS phase, f.axis, 'fidelity' AS quantity, f.unit, f.rmse,
+           f.baseline_rmse, f.ratio, f.tracking_rmse, f.n, f.spread_low, f.spread_high, f.spread_variants
+    FROM fidelity f JOIN runs r ON r.id = f.run_id JOIN logs l ON l.id = r.log_id;
+"""
+
+
+def _to_v3(con: sqlite3.Connection) -> None:
+    """Add the replay rows and fill them from every stored run's document (a replay/2 run stored
+    under version 2 already holds its per-flight fidelity and spread there; its role and vehicle
+    were not stored then and stay NULL / absent)."""
+    _executescript_in_transaction(con, _REPLAY_V3)
+    for run_id, name, document in con.execute("SELECT id, name, document_json FROM runs").fetchall():
+        try:
+            doc = json.loads(document)
+        except ValueError:
+            raise StoreError(f"migration to schema version 3: run {run_id} has an unreadable document; "
+                             "nothing was changed") from None
+        insert_rows(con, int(run_id), str(name), doc if isinstance(doc, dict) else {})
+
+
 #: version -> function(connection) bringing the schema from version-1 to version
 MIGRATIONS: dict[int, Callable[[sqlite3.Connection], None]] = {
     1: lambda con: _executescript_in_transaction(con, _SCHEMA_V1),
     2: _to_v2,
+    3: _to_v3,
 }
 
 

@@ -1,6 +1,6 @@
 """The SQLite result store: every read and write, one transaction per log.
 
-Tables (schema version 2; DDL and migrations in :mod:`flightlog.app.batch.schema`)::
+Tables (schema version 3; DDL and migrations in :mod:`flightlog.app.batch.schema`)::
 
     schema_version(version)                       one row
     logs(id, sha256, tool_version, path, name, directory, format, size_bytes, vehicle,
@@ -10,9 +10,18 @@ Tables (schema version 2; DDL and migrations in :mod:`flightlog.app.batch.schema
                                                   what the log replicates (a simulated mission's
                                                   scenario and seed), NULL for a real log
     params(log_id, name, value)                   the log's final parameter values
-    runs(id, log_id, name, tuning, robustness, gains_json, fidelity_json, document_json)
-                                                  UNIQUE(log_id, name, tuning, robustness);
-                                                  tuning / robustness are '' when not stated
+    runs(id, log_id, name, tuning, robustness, gains_json, fidelity_json, document_json, role,
+         vehicle_source)                          UNIQUE(log_id, name, tuning, robustness);
+                                                  tuning / robustness are '' when not stated;
+                                                  role: recorded, self_replay, counterfactual,
+                                                  still_air (NULL: a replay run stored before
+                                                  replay/2 said it)
+    fidelity(id, run_id, flight_index, axis, unit, rmse, baseline_rmse, ratio, tracking_rmse, n,
+             spread_low, spread_high, spread_variants)
+                                                  a replay run's fidelity per flight and axis and
+                                                  its tracking spread over the plant's ranges
+    vehicle_estimates(run_id, name, value, low, high, unit, provenance, source, note)
+                                                  the replay's identified vehicle
     metrics(id, run_id, flight_index, flight_start_s, flight_end_s, phase, phase_start_s,
             phase_end_s, phase_source, axis, quantity, unit, desired, actual, scale, n,
             coverage, excluded, mean_abs_error, std_error, percent_of_mean_actual, bias,
@@ -21,6 +30,7 @@ Tables (schema version 2; DDL and migrations in :mod:`flightlog.app.batch.schema
                                                   UNIQUE(path, tool_version, run); run is ''
                                                   when the whole log failed, else the run name
     metric_rows                                   view: metrics joined with run and log
+    fidelity_rows                                 view: fidelity joined with run and log
 
 The database runs in WAL mode with a busy timeout, so several processes can write to it at
 once; every write is one ``BEGIN IMMEDIATE`` transaction, so a killed run leaves whole logs only.
@@ -38,6 +48,7 @@ from typing import Any, Iterable, Mapping
 
 import pandas as pd
 
+from flightlog.app.batch import replayrows
 from flightlog.app.batch.results import LogFailure, LogResult, RunResult
 from flightlog.app.choices import STATISTICS  # noqa: F401 - re-exported
 from flightlog.app.numfmt import finite
@@ -207,6 +218,7 @@ class ResultStore:
             "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
             list(_metric_tuples(run_id, run.document)),
         )
+        replayrows.insert_rows(con, run_id, run.name, run.document)
 
     def write_failure(self, failure: LogFailure) -> None:
         """Record (or replace) the failure of one path for this tool version."""
@@ -244,7 +256,8 @@ class ResultStore:
     def runs(self) -> pd.DataFrame:
         """One row per stored run (without its document)."""
         return pd.read_sql_query(
-            "SELECT r.id, r.log_id, l.sha256, l.path, r.name, r.tuning, r.robustness, r.gains_json, r.fidelity_json "
+            "SELECT r.id, r.log_id, l.sha256, l.path, r.name, r.tuning, r.robustness, r.role, r.vehicle_source, "
+            "r.gains_json, r.fidelity_json "
             "FROM runs r JOIN logs l ON l.id = r.log_id ORDER BY l.path, r.name", self._con
         )
 
@@ -253,6 +266,20 @@ class ResultStore:
         return pd.read_sql_query(
             "SELECT * FROM metric_rows ORDER BY path, run, tuning, robustness, flight_index, phase, axis, quantity",
             self._con
+        )
+
+    def fidelity_rows(self) -> pd.DataFrame:
+        """Every stored replay fidelity row (per run, flight and axis) with its log and run columns
+        (the ``fidelity_rows`` view: phase ``replay``, quantity ``fidelity``)."""
+        return pd.read_sql_query(
+            "SELECT * FROM fidelity_rows ORDER BY path, run, tuning, robustness, flight_index, axis", self._con
+        )
+
+    def vehicle_estimates(self) -> pd.DataFrame:
+        """The identified vehicle of every replay run: one row per estimate with its provenance."""
+        return pd.read_sql_query(
+            "SELECT l.path, r.name AS run, r.tuning, r.robustness, r.vehicle_source, e.* FROM vehicle_estimates e "
+            "JOIN runs r ON r.id = e.run_id JOIN logs l ON l.id = r.log_id ORDER BY l.path, r.name, e.name", self._con
         )
 
     def params(self, log_ids: Iterable[int] | None = None) -> dict[int, dict[str, float]]:
@@ -286,6 +313,10 @@ class ResultStore:
             stored = int(self._con.execute("SELECT COUNT(*) FROM metrics WHERE run_id = ?", (run_id,)).fetchone()[0])
             if expected != stored:
                 problems.append(f"run {run_id}: {stored} metric rows stored, its document has {expected}")
+            expected = sum(1 for _ in replayrows.fidelity_tuples(run_id, json.loads(document)))
+            stored = int(self._con.execute("SELECT COUNT(*) FROM fidelity WHERE run_id = ?", (run_id,)).fetchone()[0])
+            if expected != stored:
+                problems.append(f"run {run_id}: {stored} fidelity rows stored, its document has {expected}")
         return problems
 
 

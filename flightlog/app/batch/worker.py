@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import flightlog
 from flightlog.app.batch.params import controller_gains, param_set_hash, tuning_params
+from flightlog.app.batch.replayrows import run_document
 from flightlog.app.batch.replicate import replicate_of
 from flightlog.app.batch.results import RECORDED, LogFailure, LogResult, LogTask, RunResult
 
@@ -122,8 +123,7 @@ def _replay_runs(log: Any, names: tuple[str, ...], recorded: Evaluation | None) 
             raise LookupError(f"replay produced no {name!r} run (it produced {', '.join(map(str, by_name)) or 'none'})")
         runs.append(RunResult(
             name,
-            {"schema": document.get("schema"), "mode": document.get("mode"), "flights": list(run.get("flights", ())),
-             "issues": list(document.get("issues", ()))},
+            run_document(document, run),
             gains=dict(run.get("gains") or {}),
             fidelity=run.get("fidelity"),
         ))

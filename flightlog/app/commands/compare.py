@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from flightlog.app.choices import GROUP_BY, STATISTICS
+from flightlog.app.choices import FIDELITY_STATISTICS, GROUP_BY, STATISTICS
 from flightlog.app.commands._common import check_output_file, write_text
 from flightlog.errors import UsageError
 
@@ -32,8 +32,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--by", choices=GROUP_BY, default="firmware", help="what makes a group (default: firmware)")
     p.add_argument("--baseline", metavar="KEY",
                    help="group the others are tested against (default: the largest group)")
-    p.add_argument("--metric", choices=STATISTICS, default="mean_abs_error",
-                   help="per-flight statistic compared (default: mean_abs_error)")
+    p.add_argument("--metric", choices=STATISTICS + FIDELITY_STATISTICS, default="mean_abs_error",
+                   help="per-flight statistic compared (default: mean_abs_error); ratio: the replay's fidelity "
+                        "per flight and axis (rmse simulated vs recorded / rmse setpoint vs recorded; with "
+                        "--runs as_flown: how well the model explains the flights of each group)")
     p.add_argument("--axes", metavar="LIST", help="compare only these axes (comma separated, e.g. roll,pitch,yaw,alt)")
     p.add_argument("--phases", metavar="LIST", help="compare only these phases (comma separated: takeoff,flight,land)")
     p.add_argument("--runs", metavar="LIST", help="compare only these runs (recorded,hybrid,cascade_pid)")
