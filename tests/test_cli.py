@@ -147,3 +147,35 @@ def test_unwritable_output_is_one_line_exit_1(argv, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("flightlog: error: ") and "a_file" in err
     assert "\n" not in err and "Traceback" not in err and "internal error" not in err
+
+
+def test_info_armed_intervals_point_at_the_flights_they_hold():
+    """One numbering: armed intervals are not numbered, each names the flight(s) inside it or why
+    none was flown; a crash's reason is printed once."""
+    from flightlog.app.commands.info import _armed_outcome, _story_lines
+
+    seg = {
+        "flights": [{"index": 1, "start_s": 10.0, "end_s": 50.0, "liftoff_s": 12.0, "touchdown_s": None,
+                     "ending": "crash", "ending_reason": "inverted from 40 s",
+                     "flags": [{"kind": "crash", "message": "inverted from 40 s"},
+                               {"kind": "aborted_land", "message": "LAND left at 30 s"}]}],
+        "flags": [{"kind": "ground_test", "start_s": 60.0, "end_s": 70.0, "message": "motors below lift"}],
+        "notes": [],
+    }
+    assert _armed_outcome({"start_s": 9.0, "end_s": 51.0}, seg) == "  -> flight #1"
+    assert _armed_outcome({"start_s": 60.0, "end_s": 70.0}, seg) == "  -> no flight: motors below lift"
+    assert _armed_outcome({"start_s": 80.0, "end_s": 90.0}, seg) == "  -> no flight (armed on the ground)"
+    text = "\n".join(_story_lines(seg))
+    assert text.count("inverted from 40 s") == 1
+    assert "aborted_land: LAND left at 30 s" in text
+
+
+def test_info_real_ground_test_interval_has_no_flight_number(real_logs_dir):
+    path = real_logs_dir / "erlerobot__pxf_copter_2014-10-09_31.BIN"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    out = run_cli("info", str(path)).stdout
+    armed = out.split("armed (", 1)[1].split("\n\n", 1)[0].splitlines()[1:]
+    assert len(armed) == 6
+    assert [line.split("->")[1].strip()[:9] for line in armed].count("no flight") == 1
+    assert "flights (5:" in out

@@ -7,12 +7,13 @@ import argparse
 from flightlog.app import numfmt
 from flightlog.app.commands._common import check_output_file, write_text
 
+STORY_FLAGS = ("crash", "aborted_land", "ground_test", "placeholder_setpoint", "low_rate")
 MAX_LISTED = 40  # events / issues / texts shown in the terminal before "... and N more"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("info", help="vehicle, firmware, flights, messages, modes, events, parse issues",
-                       description="Summarise a log: vehicle, firmware, duration, flights (arm to disarm), "
+                       description="Summarise a log: vehicle, firmware, duration, armed intervals and the flights in them, "
                                    "message types with count and rate, mode timeline, events, parse issues "
                                    "and which desired/actual pairs can be evaluated.")
     p.add_argument("log", help="a .bin, .log or .tlog file")
@@ -46,7 +47,7 @@ def _segmentation(log) -> dict:
 
 
 def _story_lines(seg: dict) -> list[str]:
-    lines = ["", f"flights found ({len(seg['flights'])}: liftoff to touchdown, ending, flags)"]
+    lines = ["", f"flights ({len(seg['flights'])}: liftoff to touchdown, ending, flags)"]
     for f in seg["flights"]:
         kinds: dict[str, int] = {}
         for g in f["flags"]:
@@ -56,7 +57,7 @@ def _story_lines(seg: dict) -> list[str]:
                      f"{f['ending']}  ({flags})")
         lines.append(f"       {f['ending_reason']}")
         for g in f["flags"]:
-            if g["kind"] in ("crash", "aborted_land", "ground_test", "placeholder_setpoint", "low_rate"):
+            if g["kind"] in STORY_FLAGS and g["message"] != f["ending_reason"]:
                 lines.append(f"       {g['kind']}: {g['message']}")
     if not seg["flights"]:
         lines.append("  none")
@@ -67,6 +68,22 @@ def _story_lines(seg: dict) -> list[str]:
             lines.append(f"    {g['kind']:<12} {_time(g['start_s'])} .. {_time(g['end_s'])} s  {g['message']}")
         _more(lines, len(outside))
     return lines
+
+
+def _armed_outcome(interval: dict, segmentation: dict | None) -> str:
+    """What the segmentation made of one armed interval: the flight numbers inside it, or why
+    none was flown (one numbering, the flights'; armed intervals are not numbered)."""
+    if segmentation is None:
+        return ""
+
+    def overlaps(item: dict) -> bool:
+        return item["start_s"] <= interval["end_s"] and item["end_s"] >= interval["start_s"]
+
+    inside = [f["index"] for f in segmentation["flights"] if overlaps(f)]
+    if inside:
+        return "  -> flight " + ", ".join(f"#{i}" for i in inside)
+    tests = [g for g in segmentation["flags"] if g["kind"] == "ground_test" and overlaps(g)]
+    return f"  -> no flight: {tests[0]['message']}" if tests else "  -> no flight (armed on the ground)"
 
 
 def _time(value) -> str:
@@ -90,12 +107,13 @@ def render_text(summary: dict, stats, sufficiency: list[dict], segmentation: dic
         f"({log['duration_s']:.1f} s)" if log["duration_s"] == log["duration_s"] else "time       no timed records",
         f"records    {log['records']:,} in {log['message_types']} message types; {log['params']} parameters",
         "",
-        f"flights ({len(summary['flights'])}, arm to disarm)",
+        f"armed ({len(summary['flights'])} intervals, arm to disarm)",
     ]
     for f in summary["flights"]:
-        lines.append(f"  #{f['index']}  {f['start_s']:9.2f} .. {f['end_s']:9.2f} s  ({f['duration_s']:.1f} s)")
+        lines.append(f"  {f['start_s']:9.2f} .. {f['end_s']:9.2f} s  ({f['duration_s']:.1f} s)"
+                     f"{_armed_outcome(f, segmentation)}")
     if not summary["flights"]:
-        lines.append("  none (no arming records)")
+        lines.append("  none (no arming records: the whole log was searched for airborne time)")
     if segmentation is not None:
         lines += _story_lines(segmentation)
     lines += ["", "modes"]
