@@ -131,7 +131,7 @@ def test_report_replay_section_names_the_windows(two_flights):
     doc = report.document["replay"]
     assert doc["schema"] == "flightlog.replay/2" and len(doc["windows_s"]) == 2
     html = section(report.html, "replay")
-    assert "simulated on its own" in html and "Fidelity" in html
+    assert "simulated on its own" in html and "Does the model explain this flight?" in html
 
 
 def test_log_without_flights_or_arming_is_replayed_over_its_setpoints_split_at_gaps(two_flights):

@@ -67,11 +67,12 @@ def _cell(row: str, field: str) -> str:
     return m.group(1)
 
 
-def _with_ratio(result, axis: str, ratio: float):
-    """The result with the self-replay's ratio on ``axis`` of flight 1 replaced (the rest as replayed)."""
+def _with_ratio(result, axis: str, ratio: float, **fields):
+    """The result with the self-replay's ratio (and ``fields``) on ``axis`` of flight 1 replaced
+    (the rest as replayed)."""
     run = _run(result, "as_flown")
     fid = [dict(f) for f in run.flight_fidelity]
-    fid[0] = {**fid[0], axis: {**fid[0][axis], "ratio": ratio}}
+    fid[0] = {**fid[0], axis: {**fid[0][axis], "ratio": ratio, **fields}}
     runs = tuple(dataclasses.replace(r, flight_fidelity=tuple(fid)) if r is run else r for r in result.runs)
     return dataclasses.replace(result, runs=runs)
 
@@ -191,3 +192,17 @@ def test_everything_from_the_log_is_escaped(inputs):
         assert html.count(escaped + where) == 1, where
     assert "Effort beyond the validated range" in html
     assert np.isfinite(ident.hover_throttle.value)
+
+
+def test_a_ratio_of_numerical_noise_is_not_shown(inputs):
+    """A recording that follows its setpoint to numerical precision (baseline 1e-16 deg) has no
+    meaningful ratio: NA, no number, and the counterfactual on that axis is not supported."""
+    log, inp = inputs
+    result = _with_ratio(inp.replay, "yaw", 3.5, rmse=3.5e-16, baseline_rmse=1e-16)
+    html = _html(log, dataclasses.replace(inp, replay=result))
+    row = _rows(html, "replay-fidelity", 1)["yaw"]
+    assert _cell(row, "ratio") == "" and "numerical precision" in row
+    assert 'data-axis="yaw" data-status="NA"' in html
+    assert "yaw (no self-replay ratio on this axis)" in html
+    assert not support_of(result).supported(1, "yaw") and support_of(result).supported(1, "roll")
+

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from typing import Any, Iterable, Mapping
 
-from flightlog.app.choices import FIDELITY_STATISTICS  # noqa: F401 - re-exported
 from flightlog.app.numfmt import finite
 
 #: columns of the ``fidelity`` table after ``run_id``, in insert order

@@ -45,6 +45,10 @@ OVERLAY_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 #: replay figures (ratio and counterfactual bars) for at most this many flights, the longest
 MAX_FIGURE_FLIGHTS = 3
 
+#: a baseline (setpoint vs recorded) or recorded spread below this, in the axis unit, is numerical
+#: noise (a simulated flight that follows its setpoint exactly): its ratio is noise over noise, not shown
+NUMERICAL_FLOOR = 1e-9
+
 RATIO_WORDS = (f"ratio = rmse / baseline: 0 reproduces the recorded flight, 1 is no better than assuming the vehicle "
                f"followed its setpoint exactly; the goal is {RATIO_GOAL:g} or less.")
 
@@ -89,8 +93,17 @@ class Support:
             return self.reason
         ratio = self.ratios.get((flight, axis))
         if ratio is None:
-            return "the self-replay could not be compared with the recording on this axis"
+            return "no self-replay ratio on this axis"
         return f"self-replay ratio {number(ratio, 2)} > {RATIO_GOAL:g}"
+
+
+def usable_ratio(values: dict, denominator: str = "baseline_rmse") -> float | None:
+    """The ratio of one fidelity entry, None where it means nothing: no samples, or a
+    ``denominator`` at numerical noise (:data:`NUMERICAL_FLOOR`)."""
+    base = finite(values.get(denominator))
+    if not values.get("n") or base is None or base < NUMERICAL_FLOOR:
+        return None
+    return finite(values.get("ratio"))
 
 
 def _self_replay(result):
@@ -109,7 +122,7 @@ def support_of(result) -> Support:
     ratios = {}
     for fe, fid in zip(run.evaluation.flights, run.flight_fidelity):
         for axis, values in fid.items():
-            ratios[(fe.index, axis)] = finite(values.get("ratio")) if values.get("n") else None
+            ratios[(fe.index, axis)] = usable_ratio(values)
     return Support(ratios)
 
 
@@ -172,17 +185,17 @@ def explain_block(result, support: Support) -> dict:
         rows = []
         for axis in sorted(fid, key=_axis_key):
             v = fid[axis]
-            ratio = finite(v.get("ratio")) if v.get("n") else None
+            ratio = usable_ratio(v)
             status = "NA" if ratio is None else "PASS" if ratio <= RATIO_GOAL else "FAIL"
             rows.append({"axis": axis, "label": _label(axis), "unit": v.get("unit", ""),
                          "rmse": finite(v.get("rmse")), "baseline_rmse": finite(v.get("baseline_rmse")),
                          "ratio": ratio, "n": int(v.get("n") or 0), "status": status,
-                         "words": _ratio_words(ratio)})
+                         "words": _ratio_words(ratio, v)})
         failing = [r["label"] for r in rows if r["status"] != "PASS"]
         block["flights"].append({
             "index": fe.index, "rows": rows, "explained": bool(rows) and not failing, "failing": failing,
             "outputs": [{"axis": axis, "label": axis, "rmse": finite(o.get("rmse")),
-                         "recorded_std": finite(o.get("recorded_std")), "ratio": finite(o.get("ratio")),
+                         "recorded_std": finite(o.get("recorded_std")), "ratio": usable_ratio(o, "recorded_std"),
                          "n": int(o.get("n") or 0)} for axis, o in out.items()],
         })
     if not block["flights"]:
@@ -190,9 +203,12 @@ def explain_block(result, support: Support) -> dict:
     return block
 
 
-def _ratio_words(ratio: float | None) -> str:
+def _ratio_words(ratio: float | None, values: dict) -> str:
     if ratio is None:
-        return "not measurable (no overlap of recorded and simulated samples, or a setpoint that equals the recording)"
+        if values.get("n") and finite(values.get("baseline_rmse")) is not None:
+            return ("the recording follows its setpoint to numerical precision here (baseline below "
+                    f"{NUMERICAL_FLOOR:g} {values.get('unit', '')}): nothing for the model to explain, no ratio")
+        return "not measurable (no recorded samples inside the simulated windows)"
     if ratio <= RATIO_GOAL:
         return "the model reproduces the recorded flight"
     if ratio < 0.8:
@@ -205,9 +221,9 @@ def vehicle_block(result) -> dict:
     ident = result.identified
     if ident is None:
         v = result.vehicle
-        return {"title": f"Vehicle: {v.name} ({result.vehicle_source})", "rows": [],
-                "lines": [f"frame {v.frame}, mass {number(v.mass_kg, 3)} kg, hover throttle "
-                          f"{number(v.hover_throttle, 3)}"],
+        return {"title": f"Vehicle: {v.name}", "rows": [],
+                "lines": [f"from {result.vehicle_source}; frame {v.frame}, mass {number(v.mass_kg, 3)} kg, hover "
+                          f"throttle {number(v.hover_throttle, 3)}"],
                 "note": "a known vehicle (not identified from the log): no uncertainty ranges, so no spreads."}
     rows = [{"name": name, "value": finite(est.value), "low": finite(est.low), "high": finite(est.high),
              "unit": est.unit, "provenance": est.provenance, "source": est.source, "note": est.note}
