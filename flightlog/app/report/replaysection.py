@@ -213,7 +213,9 @@ def _ratio_words(ratio: float | None, values: dict) -> str:
         return "the model reproduces the recorded flight"
     if ratio < 0.8:
         return "the model reproduces part of the recorded flight"
-    return "the model explains the recording no better than the setpoint does"
+    if ratio <= 1.2:
+        return "the model explains the recording no better than the setpoint does"
+    return "the model departs from the recording further than the setpoint does"
 
 
 def vehicle_block(result) -> dict:
