@@ -173,3 +173,26 @@ def test_cli_compare_metric_ratio(tmp_path, capsys):
     assert cli_main(["compare", "--db", str(db), "--metric", "ratio", "--by", "run", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["statistic"] == "ratio" and [g["key"] for g in doc["groups"]] == ["as_flown"]
+
+
+def test_compare_notes_counterfactuals_the_self_replay_does_not_explain(tmp_path):
+    """hybrid's tracking metrics are compared as before, with a note on those whose flight and axis
+    the stored self-replay does not explain (pitch ratio 0.5 > 0.3 here; roll 0.2 explains)."""
+    run = _replay_run(0.2)
+    run.document["flights"][0]["fidelity"]["pitch"]["ratio"] = 0.5
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        for i in range(3):
+            store.write_result(_with_runs(f"{i:064x}", (RunResult("recorded", metrics_document(1)), run,
+                                                        RunResult("hybrid", metrics_document(1, error=0.2)))))
+        doc = compare_store(store, by="run")
+        assert sorted(g["key"] for g in doc["groups"]) == ["as_flown", "hybrid", "recorded"]
+        # per log: hybrid has roll and pitch in two phases; the pitch ones are not explained
+        assert any(n.startswith("6 of 12 counterfactual metric(s) (hybrid) are on flights and axes the stored "
+                                "self-replay does not explain") for n in doc["notes"])
+    with ResultStore(tmp_path / "bare.sqlite") as store:  # no self-replay stored: nothing is explained
+        store.write_result(_with_runs("a" * 64, (RunResult("recorded", metrics_document(1)),
+                                                 RunResult("hybrid", metrics_document(1, error=0.2)))))
+        assert any(n.startswith("4 of 4 counterfactual") for n in compare_store(store, by="run")["notes"])
+    with ResultStore(tmp_path / "none.sqlite") as store:  # no replay: no note
+        store.write_result(_with_runs("b" * 64, (RunResult("recorded", metrics_document(1)),)))
+        assert not any("counterfactual" in n for n in compare_store(store, by="run")["notes"])

@@ -20,5 +20,9 @@ STATISTICS = ("mean_abs_error", "std_error", "percent_of_mean_actual", "bias", "
 #: ``fidelity`` rows, phase ``replay``): ``ratio`` = rmse(simulated vs recorded) / rmse(setpoint vs recorded)
 FIDELITY_STATISTICS = ("ratio",)
 
+#: the self-replay goal (issue 11): an ``as_flown`` ratio at or below it explains the flight on that
+#: axis, and only there are the counterfactual runs' numbers about the flight (report, compare)
+RATIO_GOAL = 0.3
+
 #: ``--replay`` run names (CLI spelling -> stored run name), from the replay's controller table
 REPLAY_RUNS = spelling_table()

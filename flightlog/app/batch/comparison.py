@@ -26,10 +26,12 @@ from flightlog.app.batch.grouping import (assign_groups, group_details, group_lo
 from flightlog.app.batch.params import GAIN_PATTERN, VOLATILE_PATTERN
 from flightlog.app.batch.results import RECORDED
 from flightlog.app.batch.store import STATISTICS, ResultStore
-from flightlog.app.choices import FIDELITY_STATISTICS
+from flightlog.app.choices import FIDELITY_STATISTICS, RATIO_GOAL
 from flightlog.errors import UsageError
 
 SCHEMA = "flightlog.compare/2"
+#: the replay run that says whether the model explains a flight
+SELF_REPLAY = "as_flown"
 #: parameter differences shown in tables / HTML before "... and N more" (JSON has them all)
 MAX_PARAM_ROWS = 40
 #: log names listed in one note before "and N more" (``excluded_logs`` in the JSON has them all)
@@ -93,7 +95,32 @@ def compare_store(store: ResultStore, *, by: str = "firmware", statistic: str = 
         document["notes"].append(f"{unpaired} replay metric(s) without a recorded counterpart (same log, flight, "
                                  "phase and axis) were left out, so every run covers the same flights")
     document["notes"] += excluded_notes(excluded)
+    if not fidelity:
+        document["notes"] += unsupported_notes(rows, fidelity_metric_rows(store))
     return document
+
+
+def unsupported_notes(rows: pd.DataFrame, fidelity: pd.DataFrame) -> list[str]:
+    """A note on the compared counterfactual metrics (replay runs other than the self-replay)
+    whose flight and axis the stored self-replay does not explain (its ratio above
+    :data:`~flightlog.app.choices.RATIO_GOAL`, or no ``as_flown`` run stored for the log): they
+    describe the controller on the identified plant, not what it would have done on that flight."""
+    counter = rows[(rows["run"] != RECORDED) & (rows["run"] != SELF_REPLAY)] if not rows.empty else rows
+    if counter.empty:
+        return []
+    explained: dict[tuple, bool] = {}
+    if not fidelity.empty:
+        own = fidelity[fidelity["run"] == SELF_REPLAY]
+        for key, ratio in zip(zip(own["log_id"], own["flight_index"], own["axis"]), own["ratio"]):
+            explained[key] = explained.get(key, True) and bool(pd.notna(ratio) and ratio <= RATIO_GOAL)
+    keys = zip(counter["log_id"], counter["flight_index"], counter["axis"])
+    unsupported = sum(1 for key in keys if not explained.get(key, False))
+    if not unsupported:
+        return []
+    return [f"{unsupported} of {len(counter)} counterfactual metric(s) ({', '.join(sorted(set(counter['run'])))}) "
+            f"are on flights and axes the stored self-replay does not explain (as_flown ratio > {RATIO_GOAL:g}, or no "
+            "as_flown run stored: batch --replay as-flown,...): they describe the controller on the identified "
+            "plant, not what it would have done on those flights"]
 
 
 #: why a log is in no group of a fidelity comparison when it has no fidelity row

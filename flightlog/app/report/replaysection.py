@@ -24,6 +24,7 @@ from typing import Sequence
 
 import numpy as np
 
+from flightlog.app.choices import RATIO_GOAL
 from flightlog.app.numfmt import finite, number
 from flightlog.app.report import flightfigures as ff
 from flightlog.app.report import plots, svg
@@ -34,8 +35,6 @@ from flightlog.evaluation.signals import AXIS_LABELS
 from flightlog.jsonout import json_safe
 from flightlog.replay.describe import format_disturbances, format_windows
 
-#: self-replay goal (issue 11): rmse / baseline_rmse at or below this explains the flight on an axis
-RATIO_GOAL = 0.3
 #: the run that explains the flight: ArduPilot's controllers with the log's gains
 SELF_REPLAY = "as_flown"
 #: axes in this order (paper axes first, then the rates); others after these
