@@ -157,7 +157,7 @@ def section(inputs, flights: Sequence[FlightEvaluation], figures: bool) -> dict:
     out["counterfactual"] = counterfactual_block(result, support)
     out["comparisons"] = comparison_tables(result, support)
     if figures:
-        out["figures"] = _figures(inputs, flights, result, support)
+        out["figures"] = _figures(inputs, flights, result, support, out["explain"], out["counterfactual"])
     if not result.runs:
         out["notes"].append("no simulated run: nothing was replayed (see the remarks).")
     return out
@@ -393,14 +393,15 @@ def _overlay(inputs, flight: FlightEvaluation, result, support: Support) -> tc.F
     return tc.draw(chart, caption=caption)
 
 
-def _figures(inputs, flights: Sequence[FlightEvaluation], result, support: Support) -> list[tc.Figure]:
+def _figures(inputs, flights: Sequence[FlightEvaluation], result, support: Support, explain: dict,
+             counter: dict) -> list[tc.Figure]:
+    """The overlay of the longest flight, then per flight (the longest few) the self-replay ratios
+    (:func:`explain_block`) and the counterfactual bars with bands (:func:`counterfactual_block`)."""
     images: list[tc.Figure] = []
     if flights and inputs.replay_pairs:
         overlay = _overlay(inputs, max(flights, key=lambda f: f.flight.end_s - f.flight.start_s), result, support)
         if overlay is not None:
             images.append(overlay)
-    explain = explain_block(result, support)
-    counter = counterfactual_block(result, support)
     durations = {f.index: f.flight.end_s - f.flight.start_s for f in flights}
     shown = set(sorted(durations, key=durations.get, reverse=True)[:MAX_FIGURE_FLIGHTS]) if durations else None
     for fl in explain["flights"]:
