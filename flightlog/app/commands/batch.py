@@ -29,7 +29,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="a label stored with every log this batch evaluates (a log keeps the label of its first "
                         "evaluation; logs already stored are skipped)")
     p.add_argument("--replay", default=None, metavar="RUNS",
-                   help="replay runs to add, comma separated: hybrid,cascade-pid")
+                   help="replay runs to add, comma separated: as-flown,hybrid,cascade-pid (include "
+                        "as-flown to store the self-replay that says whether the model explains each flight; "
+                        "compare notes counterfactual metrics without it)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run on an existing Dask distributed scheduler instead of the local pool")
     p.add_argument("--no-progress", action="store_true",
