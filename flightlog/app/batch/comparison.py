@@ -26,9 +26,12 @@ from flightlog.app.batch.grouping import (assign_groups, group_details, group_lo
 from flightlog.app.batch.params import GAIN_PATTERN, VOLATILE_PATTERN
 from flightlog.app.batch.results import RECORDED
 from flightlog.app.batch.store import STATISTICS, ResultStore
+from flightlog.app.choices import FIDELITY_STATISTICS, RATIO_GOAL
 from flightlog.errors import UsageError
 
 SCHEMA = "flightlog.compare/2"
+#: the replay run that says whether the model explains a flight
+SELF_REPLAY = "as_flown"
 #: parameter differences shown in tables / HTML before "... and N more" (JSON has them all)
 MAX_PARAM_ROWS = 40
 #: log names listed in one note before "and N more" (``excluded_logs`` in the JSON has them all)
@@ -41,15 +44,19 @@ def compare_store(store: ResultStore, *, by: str = "firmware", statistic: str = 
                   phases: Sequence[str] | None = None, runs: Sequence[str] | None = None) -> dict[str, Any]:
     """Group the stored flights ``by`` a key and compare them; returns the comparison document.
 
+    ``statistic`` is a tracking statistic of the stored metrics (:data:`STATISTICS`) or a replay
+    fidelity statistic (:data:`~flightlog.app.choices.FIDELITY_STATISTICS`: ``ratio`` per
+    replayed flight and axis, phase ``replay``; not paired with the recorded run, which has none).
     ``axes`` / ``phases`` / ``runs`` restrict the comparison to those axes (``roll``, ``alt``,
     ...), phases (``takeoff``, ``flight``, ``land``) and runs (``recorded``, ``hybrid``,
     ``cascade_pid``); the multiple-test adjustment then covers only the cells compared. Raises
     :class:`~flightlog.errors.UsageError` for an unknown statistic, baseline, axis, phase or run,
     or an option out of range.
     """
-    if statistic not in STATISTICS:
-        raise UsageError(f"--metric must be one of {', '.join(STATISTICS)}, not {statistic!r}")
-    all_rows = store.metric_rows()
+    fidelity = statistic in FIDELITY_STATISTICS
+    if statistic not in STATISTICS and not fidelity:
+        raise UsageError(f"--metric must be one of {', '.join(STATISTICS + FIDELITY_STATISTICS)}, not {statistic!r}")
+    all_rows = fidelity_metric_rows(store) if fidelity else store.metric_rows()
     rows = all_rows
     for column, wanted, option in (("axis", axes, "--axes"), ("phase", phases, "--phases"), ("run", runs, "--runs")):
         if wanted:
@@ -60,8 +67,10 @@ def compare_store(store: ResultStore, *, by: str = "firmware", statistic: str = 
             rows = rows[rows[column].isin(list(wanted))]
     failures = store.failures().to_dict("records")
     selected = rows
-    rows, unpaired = paired_with_recorded(rows)
-    excluded = excluded_logs(store.logs(), all_rows, selected, rows)
+    rows, unpaired = (rows, 0) if fidelity else paired_with_recorded(rows)
+    excluded = excluded_logs(store.logs(), all_rows, selected, rows,
+                             NO_FIDELITY if fidelity else "flights without a tracking metric (no desired/actual "
+                                                          "pair in them)")
     if rows.empty:
         document = _empty_document(by, statistic, store, failures)
         document["excluded_logs"] = excluded
@@ -86,7 +95,44 @@ def compare_store(store: ResultStore, *, by: str = "firmware", statistic: str = 
         document["notes"].append(f"{unpaired} replay metric(s) without a recorded counterpart (same log, flight, "
                                  "phase and axis) were left out, so every run covers the same flights")
     document["notes"] += excluded_notes(excluded)
+    if not fidelity:
+        document["notes"] += unsupported_notes(rows, fidelity_metric_rows(store))
     return document
+
+
+def unsupported_notes(rows: pd.DataFrame, fidelity: pd.DataFrame) -> list[str]:
+    """A note on the compared counterfactual metrics (replay runs other than the self-replay)
+    whose flight and axis the stored self-replay does not explain (its ratio above
+    :data:`~flightlog.app.choices.RATIO_GOAL`, or no ``as_flown`` run stored for the log): they
+    describe the controller on the identified plant, not what it would have done on that flight."""
+    counter = rows[(rows["run"] != RECORDED) & (rows["run"] != SELF_REPLAY)] if not rows.empty else rows
+    if counter.empty:
+        return []
+    explained: dict[tuple, bool] = {}
+    if not fidelity.empty:
+        own = fidelity[fidelity["run"] == SELF_REPLAY]
+        for key, ratio in zip(zip(own["log_id"], own["flight_index"], own["axis"]), own["ratio"]):
+            explained[key] = explained.get(key, True) and bool(pd.notna(ratio) and ratio <= RATIO_GOAL)
+    keys = zip(counter["log_id"], counter["flight_index"], counter["axis"])
+    unsupported = sum(1 for key in keys if not explained.get(key, False))
+    if not unsupported:
+        return []
+    return [f"{unsupported} of {len(counter)} counterfactual metric(s) ({', '.join(sorted(set(counter['run'])))}) "
+            f"are on flights and axes the stored self-replay does not explain (as_flown ratio > {RATIO_GOAL:g}, or no "
+            "as_flown run stored: batch --replay as-flown,...): they describe the controller on the identified "
+            "plant, not what it would have done on those flights"]
+
+
+#: why a log is in no group of a fidelity comparison when it has no fidelity row
+NO_FIDELITY = ("no replay fidelity stored (replay it: flightlog batch --replay as-flown,...; a log without RATE "
+               "outputs has no self-replay)")
+
+
+def fidelity_metric_rows(store: ResultStore) -> pd.DataFrame:
+    """The stored replay fidelity as metric rows (phase ``replay``, quantity ``fidelity``): one per
+    run, flight and axis; the ratio is dimensionless (unit ``1``)."""
+    rows = store.fidelity_rows()
+    return rows.assign(unit="1") if not rows.empty else rows
 
 
 def paired_with_recorded(rows: pd.DataFrame) -> tuple[pd.DataFrame, int]:
@@ -102,10 +148,12 @@ def paired_with_recorded(rows: pd.DataFrame) -> tuple[pd.DataFrame, int]:
 
 
 def excluded_logs(logs: pd.DataFrame, all_rows: pd.DataFrame, selected: pd.DataFrame,
-                  compared: pd.DataFrame) -> list[dict]:
+                  compared: pd.DataFrame,
+                  no_metric: str = "flights without a tracking metric (no desired/actual pair in them)") -> list[dict]:
     """The stored logs that are in no group, each with its path, name and the reason
     (``all_rows``: every stored metric; ``selected``: those of the chosen runs, phases and axes;
-    ``compared``: those left after keeping replays only where the recorded flight has a metric)."""
+    ``compared``: those left after keeping replays only where the recorded flight has a metric;
+    ``no_metric``: the reason of a log with flights but none of ``all_rows``)."""
     if logs.empty:
         return []
 
@@ -120,7 +168,7 @@ def excluded_logs(logs: pd.DataFrame, all_rows: pd.DataFrame, selected: pd.DataF
         if not log["n_flights"]:
             reason = "no flight (no armed interval with lift-off)"
         elif log["id"] not in with_metrics:
-            reason = "flights without a tracking metric (no desired/actual pair in them)"
+            reason = no_metric
         elif log["id"] not in in_selection:
             reason = "no metric in the selected runs, phases and axes"
         else:

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import flightlog
 from flightlog.app.batch.params import controller_gains, param_set_hash, tuning_params
+from flightlog.app.batch.replayrows import run_document
 from flightlog.app.batch.replicate import read_truth, replicate_from_truth, run_dimensions
 from flightlog.app.batch.results import RECORDED, LogFailure, LogResult, LogTask, RunResult, split_run_key
 
@@ -134,8 +135,7 @@ def _replay_runs(log: Any, keys: tuple[str, ...], recorded: Evaluation | None) -
             stated = (run.get("tuning") or {}).get("tuning") or tuning
             runs.append(RunResult(
                 name,
-                {"schema": document.get("schema"), "mode": document.get("mode"),
-                 "flights": list(run.get("flights", ())), "issues": list(document.get("issues", ()))},
+                run_document(document, run),
                 gains=dict(run.get("gains") or {}),
                 fidelity=run.get("fidelity"),
                 tuning=stated,

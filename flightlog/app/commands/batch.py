@@ -29,7 +29,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="a label stored with every log this batch evaluates (a log keeps the label of its first "
                         "evaluation; logs already stored are skipped)")
     p.add_argument("--replay", default=None, metavar="RUNS",
-                   help="replay runs to add, comma separated: hybrid,cascade-pid")
+                   help="replay runs to add, comma separated: as-flown,hybrid,cascade-pid (include "
+                        "as-flown to store the self-replay that says whether the model explains each flight; "
+                        "compare notes counterfactual metrics without it)")
     p.add_argument("--tuning", default="as_logged", metavar="LIST",
                    help="tunings of the replay runs, comma separated: as_logged (the log's gains, default), matched "
                         "(the tuning-parity procedure on each log's vehicle; hybrid and cascade-pid only); each "

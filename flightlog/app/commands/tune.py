@@ -31,7 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="evaluations per controller (default 160; the same for every controller)")
     p.add_argument("--seed", type=int, default=None, help="seed of the search and of the test flight's draws")
     p.add_argument("--no-cache", action="store_true", help="tune again and do not write the cache")
-    p.add_argument("--json", action="store_true", help="write the results as JSON (flightlog.tuning/1)")
+    p.add_argument("--json", action="store_true", help="write the results as JSON (flightlog.tuning/2)")
     p.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of stdout")
     p.set_defaults(run=run)
 
