@@ -28,6 +28,8 @@ from flightlog.app.choices import GROUP_BY  # noqa: F401 - re-exported
 from flightlog.errors import UsageError
 
 RUN_ORDER = (RECORDED, "hybrid", "cascade_pid")
+#: the tuning a recorded flight states when it flew its own gains
+DEFAULT_TUNING = "as_logged"
 
 
 def _natural_key(text: str) -> tuple:
@@ -68,10 +70,11 @@ def _base_key(row: Mapping, by: str, names: Mapping[str, str]) -> tuple[str, tup
 
 def _run_part(row: Mapping, by: str) -> str:
     """The run's name with its stated tuning / robustness variant ("" for the recorded flight
-    without either), leaving out the dimension the groups are made by."""
+    without either, or with only the default tuning ``as_logged``: a simulated flight flown on its
+    own gains groups with recorded flights), leaving out the dimension the groups are made by."""
     run = _text(row.get("run")) or RECORDED
     dims = [_text(row.get(d)) for d in ("tuning", "robustness") if d != by]
-    dims = [d for d in dims if d]
+    dims = [d for d in dims if d and not (run == RECORDED and d == DEFAULT_TUNING)]
     if run == RECORDED and not dims:
         return "" if by != "run" else RECORDED
     return run + (f" ({', '.join(dims)})" if dims else "")
