@@ -66,7 +66,7 @@ from flightlog.replay.controllers.hybrid_abs import HybridABS, HybridGains
 from flightlog.replay.disturbances import DisturbanceSet, DrydenWind, GroundEffect, RotorWashRecirculation
 from flightlog.replay.optimize import cma_es
 from flightlog.replay.plant import S_PN, S_ROLL, initial_state
-from flightlog.replay.robustness import STANDARD_VARIANTS
+from flightlog.replay.variants import STANDARD_VARIANTS
 from flightlog.replay.scenarios import PipeGeometry, penstock_disturbances
 from flightlog.replay.sensors import IDEAL, OUTDOOR, PENSTOCK, SensorModel
 from flightlog.replay.simulate import DEFAULT_DT_S, PreparedRun, Reference, prepare_run, run_prepared
