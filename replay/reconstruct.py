@@ -7,7 +7,10 @@ Per rotational axis (the plant's Euler-angle form, ``q'' = f(q, q') - a q' + B u
 with ``q'`` the Euler rates from the logged body rates (RATE R/P/Y) at the logged attitude (ATT),
 ``q''`` their derivative, ``u_rec`` the logged rate-controller outputs (RATE ROut/POut/YOut,
 normalised), ``B`` the identified effectiveness, ``a`` the vehicle's rate damping and ``lag``
-the motor lag. Per translational
+the motor lag. ``B lag(u_rec)`` (and the thrust below) is what the simulated vehicle's rotors make
+of the recorded outputs and throttle (:func:`rotor_accelerations`: the plant's mixer, motor limits
+and rotor-speed lag, plus the rotors' gyroscopic torque), so the plant driven by the recorded
+efforts through ``d`` reproduces the recorded rates exactly up to sampling. Per translational
 axis (NED)::
 
     D(t) = a_rec - (g e3 - T(u_thr, rec) / m  R e3 - K_f / m  v_rec),   T / m = g lag(u_thr) / u_hover
@@ -34,8 +37,14 @@ from typing import ClassVar
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from flightlog.jit import njit
+from flightlog.replay.controllers.base import torque_per_unit_output
 from flightlog.replay.disturbances import DisturbanceContext, DisturbanceSeries
-from flightlog.replay.identify import AXES, first_order_lag
+from flightlog.replay.identify import AXES
+from flightlog.replay.mixer import mix
+from flightlog.replay.plant import (
+    E_SIZE, E_THRUST_SCALE, P_NMOT, P_TAU, PlantOptions, S_SIZE, S_W0, pack_plant, rotor_forces,
+)
 from flightlog.replay.recorded import Channel, RecordedSignals
 from flightlog.replay.vehicle import GRAVITY_MPS2, VehicleParams
 
@@ -144,6 +153,70 @@ def coupling(euler_rate: np.ndarray, inertia: tuple[float, float, float]) -> np.
     return np.column_stack([dth * dpsi * (iy - iz) / ix, dphi * dpsi * (iz - ix) / iy, dphi * dth * (ix - iy) / iz])
 
 
+#: rotor-lag sub-steps per reconstruction grid step (the plant runs at 400 Hz)
+ROTOR_SUBSTEPS = 4
+
+
+@njit(cache=True)
+def _rotor_response(plant, thrust_n, torque_nm, dt, out):
+    """The plant's rotors driven by demanded thrust (n,) and torques (n, 3), linear between grid
+    points: mixer, then each rotor's first-order speed lag (:data:`ROTOR_SUBSTEPS` exact steps per
+    grid step), starting in steady state. ``out`` (n, 5) receives, at each grid time, thrust (N),
+    body torques (N m) and the signed rotor speed sum (rad/s)."""
+    n_mot = int(plant[P_NMOT])
+    x = np.zeros(S_SIZE)
+    wcmd = np.zeros(S_SIZE - S_W0)
+    work = np.zeros(2 * (S_SIZE - S_W0))
+    ext = np.zeros(E_SIZE)
+    ext[E_THRUST_SCALE] = 1.0
+    forces = np.zeros(5)
+    h = dt / ROTOR_SUBSTEPS
+    keep = math.exp(-h / plant[P_TAU]) if plant[P_TAU] > 0.0 else 0.0
+    mix(thrust_n[0], torque_nm[0, 0], torque_nm[0, 1], torque_nm[0, 2], plant, wcmd, work)
+    for i in range(n_mot):
+        x[S_W0 + i] = wcmd[i]
+    n = thrust_n.shape[0]
+    for k in range(n):
+        rotor_forces(x, ext, plant, forces)
+        for j in range(5):
+            out[k, j] = forces[j]
+        if k == n - 1:
+            break
+        for sub in range(ROTOR_SUBSTEPS):
+            a = sub / ROTOR_SUBSTEPS
+            mix((1.0 - a) * thrust_n[k] + a * thrust_n[k + 1],
+                (1.0 - a) * torque_nm[k, 0] + a * torque_nm[k + 1, 0],
+                (1.0 - a) * torque_nm[k, 1] + a * torque_nm[k + 1, 1],
+                (1.0 - a) * torque_nm[k, 2] + a * torque_nm[k + 1, 2], plant, wcmd, work)
+            for i in range(n_mot):
+                x[S_W0 + i] = wcmd[i] + (x[S_W0 + i] - wcmd[i]) * keep
+
+
+def rotor_accelerations(vehicle: VehicleParams, dt_s: float, outputs: np.ndarray, throttle: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """What the simulated vehicle's rotors make of recorded efforts: (angular acceleration per
+    Euler axis from the rotor torques and the rotors' gyroscopic term left for the caller, rad/s^2,
+    (n, 3); thrust per unit mass, m/s^2, (n,)) -- the same mixer, motor limits and rotor lag the
+    closed-loop plant applies, so the reconstruction inverts the plant that is simulated.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    dt_s : float
+        Grid step, s.
+    outputs : (n, 3) array
+        Normalised roll, pitch, yaw outputs.
+    throttle : (n,) array
+        0..1 of maximum thrust.
+    """
+    plant = pack_plant(vehicle, PlantOptions(ground=False))
+    out = np.zeros((len(throttle), 5))
+    torque = np.ascontiguousarray(outputs * torque_per_unit_output(vehicle))
+    _rotor_response(plant, np.ascontiguousarray(throttle * vehicle.max_thrust_n, dtype=np.float64), torque,
+                    float(dt_s), out)
+    return out[:, 1:4] / np.asarray(vehicle.inertia_kg_m2), out[:, 0] / vehicle.mass_kg, out[:, 4]
+
+
 def reconstruct(rec: RecordedSignals, window_s: tuple[float, float], vehicle: VehicleParams,
                 effectiveness_rad_s2: tuple[float, float, float], hover_throttle: float,
                 translational: bool = True) -> Reconstruction:
@@ -173,12 +246,20 @@ def reconstruct(rec: RecordedSignals, window_s: tuple[float, float], vehicle: Ve
     body = np.column_stack([_smooth_on(grid, rec.rates, i, sigma_rate) for i in range(3)])
     rates = euler_rates(roll, pitch, body)
     accel = np.gradient(rates, grid, axis=0)
-    tau = vehicle.motor_time_constant_s
     dt = 1.0 / GRID_HZ
     sigma_out = _sigma_s(rec.rate_outputs)
-    u = np.column_stack([first_order_lag(_smooth_on(grid, rec.rate_outputs, i, sigma_out), dt, tau)
-                         for i in range(3)])
-    d = (accel - coupling(rates, vehicle.inertia_kg_m2) - u * np.asarray(effectiveness_rad_s2)
+    u_rec = np.column_stack([_smooth_on(grid, rec.rate_outputs, i, sigma_out) for i in range(3)])
+    thr_rec = (_smooth_on(grid, rec.throttle, 0, _sigma_s(rec.throttle)) if rec.throttle is not None
+               else np.full(len(grid), hover_throttle))
+    rotor_acc, thrust_per_mass, omega_r = rotor_accelerations(vehicle, dt, u_rec, np.clip(thr_rec, 0.0, 1.0))
+    # the effectiveness and hover throttle asked for, where they differ from the vehicle's own
+    inertia = np.asarray(vehicle.inertia_kg_m2)
+    own_b = torque_per_unit_output(vehicle) / inertia
+    rotor_acc = rotor_acc * np.asarray(effectiveness_rad_s2) / own_b
+    thrust_per_mass = thrust_per_mass * (GRAVITY_MPS2 / hover_throttle) / (vehicle.max_thrust_n / vehicle.mass_kg)
+    gyro = vehicle.rotor_inertia_kg_m2 * omega_r[:, None] * np.column_stack(
+        [rates[:, 1] / inertia[0], -rates[:, 0] / inertia[1], np.zeros(len(grid))])
+    d = (accel - coupling(rates, vehicle.inertia_kg_m2) - gyro - rotor_acc
          + rates * np.asarray(vehicle.rate_damping_per_s))
     sources = {"attitude": rec.attitude.source, "rates": rec.rates.source, "outputs": rec.rate_outputs.source}
     linear = None
@@ -187,8 +268,7 @@ def reconstruct(rec: RecordedSignals, window_s: tuple[float, float], vehicle: Ve
         vel = np.column_stack([_smooth_on(grid, rec.velocity, i, sigma_v) for i in range(3)])
         acc = np.gradient(vel, grid, axis=0)
         yaw = _smooth_on(grid, rec.attitude, 2, sigma_att)
-        thr = first_order_lag(_smooth_on(grid, rec.throttle, 0, _sigma_s(rec.throttle)), dt, tau)
-        thrust = GRAVITY_MPS2 * thr / hover_throttle
+        thrust = thrust_per_mass
         re3 = np.column_stack([np.cos(roll) * np.sin(pitch) * np.cos(yaw) + np.sin(roll) * np.sin(yaw),
                                np.cos(roll) * np.sin(pitch) * np.sin(yaw) - np.sin(roll) * np.cos(yaw),
                                np.cos(roll) * np.cos(pitch)])

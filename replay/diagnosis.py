@@ -1,0 +1,254 @@
+"""Where a self-replay's residual comes from: the controller model, the plant, or the closed loop.
+
+A self-replay (``flightlog.replay.log_replay``) closes the loop of three models: the as-flown
+controller, the identified plant, and the reconstructed disturbance. When it does not reproduce
+the flight, two open-loop checks tell which part is wrong:
+
+* :func:`controller_on_recorded_state` -- the **controller model**. The as-flown kernel is stepped
+  on the *recorded* attitude and body rates (interpolated onto the simulation grid) with the
+  window's reference, and its rate targets and outputs are compared with RATE.RDes/PDes/YDes and
+  RATE.ROut/POut/YOut: ``ratio = rmse / std(recorded)`` per axis. Zero means ArduPilot's
+  controller, as modelled, computes what the autopilot computed from the same inputs (to the
+  extent the logged state, sampled at the log's rate, is the state the autopilot saw).
+* :func:`plant_on_recorded_outputs` -- the **plant and reconstruction**. The identified plant
+  is driven by the *recorded* outputs (RATE outputs and throttle) plus the reconstructed
+  disturbance, open loop, from the recorded attitude and rates at the start of every ``horizon_s``
+  stretch (the rotor speeds, driven by the recorded outputs alone, run on continuously);
+  its attitude is compared with the recorded one (``ratio = rmse / baseline_rmse``, the
+  fidelity ratio's denominator: setpoint vs recorded). The reconstruction is built so that this
+  is near zero except for sampling: what remains is what the plant does differently from the
+  Euler-form model the reconstruction inverts (mixer limits, rotor dynamics) and the integration
+  of interpolated signals.
+
+Neither check enters the self-replay: they only explain it. The closed-loop self-replay's ratio is
+the third number (``ReplayRun.flight_fidelity``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from flightlog.replay.controllers.as_flown import AsFlown, as_flown_step
+from flightlog.replay.controllers.base import (
+    M_SIZE, O_OUT_ROLL, O_RATE_P_D, O_SIZE, O_TAU_X, O_THRUST, ControlOutput,
+    torque_per_unit_output,
+)
+from flightlog.replay.identify import AXES
+from flightlog.replay.mixer import mix
+from flightlog.replay.plant import S_ROLL, S_ROLL_RATE, S_W0, PlantOptions, pack_plant
+from flightlog.replay.recorded import Channel, RecordedSignals
+from flightlog.replay.reconstruct import euler_rates
+from flightlog.replay.simulate import Reference, simulate
+from flightlog.replay.vehicle import MAX_MOTORS, VehicleParams
+
+
+@dataclass(frozen=True)
+class AxisCheck:
+    """One axis of a check: ``rmse`` and the scale it is divided by (``scale``), ``ratio``, ``n``."""
+
+    rmse: float
+    scale: float
+    n: int
+
+    @property
+    def ratio(self) -> float | None:
+        return self.rmse / self.scale if self.scale > 0 else None
+
+    def to_dict(self) -> dict:
+        return {"rmse": self.rmse, "scale": self.scale, "ratio": self.ratio, "n": self.n}
+
+
+def _check(simulated: np.ndarray, recorded: np.ndarray, scale: float) -> AxisCheck:
+    ok = np.isfinite(simulated) & np.isfinite(recorded)
+    if not ok.any():
+        return AxisCheck(math.nan, scale, 0)
+    diff = simulated[ok] - recorded[ok]
+    return AxisCheck(float(np.sqrt(np.mean(diff * diff))), scale, int(ok.sum()))
+
+
+def _inside(channel: Channel, windows: Sequence[tuple[float, float]]) -> np.ndarray:
+    keep = np.zeros(len(channel.time_s), dtype=bool)
+    for lo, hi in windows:
+        keep |= (channel.time_s >= lo) & (channel.time_s <= hi)
+    return keep
+
+
+def recorded_measurements(rec: RecordedSignals, time_s: np.ndarray) -> np.ndarray:
+    """Measurement rows (``M_*``) from the recorded attitude and body rates at ``time_s``
+    (linear interpolation; position, velocity and acceleration left at zero: attitude mode)."""
+    meas = np.zeros((len(time_s), M_SIZE))
+    euler = np.column_stack([rec.attitude.at(time_s, i) for i in range(3)])
+    body = np.column_stack([rec.rates.at(time_s, i) for i in range(3)])
+    meas[:, S_ROLL:S_ROLL + 3] = euler
+    meas[:, S_ROLL_RATE:S_ROLL_RATE + 3] = euler_rates(euler[:, 0], euler[:, 1], body)
+    return meas
+
+
+def step_on_recorded_state(ctrl: AsFlown, reference: Reference, rec: RecordedSignals,
+                           memory0: np.ndarray | None = None) -> np.ndarray:
+    """The as-flown kernel stepped on the recorded state over ``reference``'s grid: its outputs (n, O_SIZE)."""
+    meas = recorded_measurements(rec, reference.time_s)
+    gains = ctrl.packed_gains()
+    mem = np.zeros_like(ctrl._mem) if memory0 is None else np.array(memory0, dtype=np.float64, copy=True)
+    out = np.zeros(O_SIZE)
+    outputs = np.zeros((len(reference.time_s), O_SIZE))
+    dt = reference.dt_s
+    values = np.ascontiguousarray(reference.values)
+    for k in range(len(reference.time_s)):
+        as_flown_step(gains, mem, meas[k], values[k], dt, out)
+        outputs[k] = out
+    return outputs
+
+
+def controller_on_recorded_state(ctrl: AsFlown, references: Sequence[Reference], rec: RecordedSignals,
+                                 memories: Sequence[np.ndarray | None] | None = None) -> dict:
+    """Output fidelity of the controller model on the recorded state (module docstring).
+
+    Returns ``{"output": {axis: AxisCheck}, "rate_target": {axis: AxisCheck}}`` over the
+    references' windows; ``scale`` is the recorded signal's standard deviation there.
+    """
+    memories = memories or [None] * len(references)
+    times, outs = [], []
+    for ref, mem0 in zip(references, memories):
+        times.append(ref.time_s)
+        outs.append(step_on_recorded_state(ctrl, ref, rec, mem0))
+    windows = [(float(r.time_s[0]), float(r.time_s[-1])) for r in references]
+    result: dict = {"output": {}, "rate_target": {}}
+    for key, channel, column0 in (("output", rec.rate_outputs, O_OUT_ROLL), ("rate_target", rec.rate_targets,
+                                                                               O_RATE_P_D)):
+        if channel is None:
+            continue
+        keep = _inside(channel, windows)
+        t_rec = channel.time_s[keep]
+        for i, axis in enumerate(AXES):
+            sim = np.full(len(t_rec), np.nan)
+            for t, o, (lo, hi) in zip(times, outs, windows):
+                here = (t_rec >= lo) & (t_rec <= hi)
+                sim[here] = np.interp(t_rec[here], t, o[:, column0 + i])
+            recorded = channel.values[keep, i]
+            result[key][axis] = _check(sim, recorded, float(np.std(recorded)))
+    return result
+
+
+class PlaybackOutputs:
+    """A controller (Python, no kernel) that replays the recorded rate outputs and throttle as
+    torque and thrust on a vehicle: the plant check's open-loop input."""
+
+    name = "recorded_outputs"
+    kernel_id = None
+
+    def __init__(self, vehicle: VehicleParams, rec: RecordedSignals, time_s: np.ndarray):
+        self._tau = torque_per_unit_output(vehicle)
+        self._tfull = vehicle.max_thrust_n
+        self._u = np.column_stack([rec.rate_outputs.at(time_s, i) for i in range(3)])
+        self._thr = rec.throttle.at(time_s) if rec.throttle is not None else np.full(len(time_s),
+                                                                                     vehicle.hover_throttle)
+        self._k = 0
+        self._out = np.zeros(O_SIZE)
+
+    def reset(self) -> None:
+        self._k = 0
+
+    def packed_gains(self) -> np.ndarray:
+        return np.zeros(0)
+
+    def describe(self) -> dict:
+        return {"controller": self.name, "gains": {}}
+
+    def step(self, dt_s: float, measurement: np.ndarray, reference: np.ndarray) -> ControlOutput:
+        k = min(self._k, len(self._thr) - 1)
+        self._k += 1
+        out = self._out
+        out[:] = 0.0
+        out[O_THRUST] = self._thr[k] * self._tfull
+        out[O_TAU_X:O_TAU_X + 3] = self._u[k] * self._tau
+        out[O_OUT_ROLL:O_OUT_ROLL + 3] = self._u[k]
+        return ControlOutput(float(out[O_THRUST]), out[O_TAU_X:O_TAU_X + 3].copy(), out.copy())
+
+
+def kinematic_consistency(rec: RecordedSignals, windows: Sequence[tuple[float, float]], horizon_s: float,
+                          baseline: dict[str, float], dt_s: float = 0.0025) -> dict:
+    """How far the logged attitude is from the integral of the logged body rates over ``horizon_s``
+    (restarted from the logged attitude each time): the floor of :func:`plant_on_recorded_outputs`
+    that no plant can beat (EKF corrections, gyro bias, sampling and timing of ATT vs RATE).
+    ``{axis: AxisCheck}`` in deg on the simulation grid, scaled by ``baseline``."""
+    errors = []
+    step = max(2, int(round(horizon_s / dt_s)))
+    for lo, hi in windows:
+        grid = np.arange(lo, hi, dt_s)
+        meas = recorded_measurements(rec, grid)
+        euler, rates = meas[:, S_ROLL:S_ROLL + 3], meas[:, S_ROLL_RATE:S_ROLL_RATE + 3]
+        for start in range(0, len(grid) - 1, step):
+            seg = slice(start, min(len(grid), start + step))
+            integral = euler[start] + np.concatenate([np.zeros((1, 3)), np.cumsum(
+                0.5 * (rates[seg][1:] + rates[seg][:-1]) * dt_s, axis=0)])
+            errors.append(np.degrees(integral - euler[seg]))
+    err = np.concatenate(errors) if errors else np.zeros((0, 3))
+    return {axis: _check(err[:, i], np.zeros(len(err)), baseline.get(axis, math.nan)) for i, axis in enumerate(AXES)}
+
+
+def steady_rotor_speeds(vehicle: VehicleParams, output: np.ndarray) -> np.ndarray:
+    """Rotor speeds (rad/s, MAX_MOTORS) that deliver a controller output's thrust and torques
+    in steady state (the mixer's commands), so a run starts without a motor-lag transient."""
+    wcmd = np.zeros(MAX_MOTORS)
+    mix(output[O_THRUST], output[O_TAU_X], output[O_TAU_X + 1], output[O_TAU_X + 2],
+        pack_plant(vehicle, PlantOptions(ground=False)), wcmd, np.zeros(2 * MAX_MOTORS))
+    return wcmd
+
+
+def plant_on_recorded_outputs(vehicle: VehicleParams, references, reconstructions, rec: RecordedSignals,
+                              horizon_s: float, baseline: dict[str, float], disturbance_rate_hz: float = 100.0) -> dict:
+    """Attitude error of the plant driven open loop by the recorded outputs plus the reconstructed
+    disturbance, restarted from the recorded state every ``horizon_s`` (module docstring).
+
+    ``references`` are :class:`~flightlog.replay.log_reference.LogReference` (x0, grid, plant
+    options); ``baseline`` the fidelity ratio's denominator per axis (deg). Returns
+    ``{axis: AxisCheck}`` on the recorded ATT samples (deg).
+    """
+    from flightlog.replay.disturbances import DisturbanceSet
+
+    att = rec.attitude
+    t_all, sim_all = [], []
+    rng = np.random.default_rng(0)
+    for ref, recon in zip(references, reconstructions):
+        grid = ref.reference.time_s
+        dist = DisturbanceSet((recon.disturbance(vehicle),))
+        start = 0
+        rotors = None
+        step = max(2, int(round(horizon_s / ref.reference.dt_s)))
+        while start < len(grid) - 1:
+            stop = min(len(grid), start + step)
+            t = grid[start:stop]
+            sub = Reference(t, ref.reference.values[start:stop], ref.reference.armed[start:stop])
+            x0 = ref.x0.copy()
+            meas = recorded_measurements(rec, t[:1])[0]
+            x0[S_ROLL:S_ROLL + 6] = meas[S_ROLL:S_ROLL + 6]
+            playback = PlaybackOutputs(vehicle, rec, t)
+            if rotors is None:  # the window's start: in steady state, as the reconstruction starts
+                rotors = steady_rotor_speeds(vehicle, playback.step(0.0, meas, sub.values[0]).values)
+                playback.reset()
+            x0[S_W0:S_W0 + MAX_MOTORS] = rotors
+            result = simulate(playback, vehicle, sub, x0=x0, disturbances=dist, rng=rng,
+                              plant_options=ref.plant_options, disturbance_rate_hz=disturbance_rate_hz)
+            rotors = result.state[-1, S_W0:S_W0 + MAX_MOTORS].copy()  # driven by the outputs alone: continuous
+            t_all.append(result.time_s)
+            sim_all.append(result.state[:, S_ROLL:S_ROLL + 3])
+            start = stop - 1 if stop < len(grid) else stop
+    out = {}
+    t_sim = np.concatenate(t_all)
+    sim = np.concatenate(sim_all)
+    order = np.argsort(t_sim, kind="stable")
+    t_sim, sim = t_sim[order], sim[order]
+    windows = [(r.start_s, r.end_s) for r in references]
+    keep = _inside(att, windows)
+    for i, axis in enumerate(AXES):
+        simulated = np.interp(att.time_s[keep], t_sim, sim[:, i])
+        err = np.degrees(simulated - att.values[keep, i])
+        if axis == "yaw":
+            err = (err + 180.0) % 360.0 - 180.0
+        out[axis] = _check(err, np.zeros_like(err), baseline.get(axis, math.nan))
+    return out

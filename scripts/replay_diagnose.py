@@ -1,0 +1,104 @@
+"""Where each real log's self-replay residual comes from, per log and axis, as markdown.
+
+    python scripts/replay_diagnose.py                       # every log with RATE in ../shared/real_logs
+    python scripts/replay_diagnose.py LOG [LOG ...] [--horizon 1]
+
+Three numbers per axis (``flightlog.replay.diagnosis``), attitude mode:
+
+* ``ctrl out``: the as-flown controller stepped on the *recorded* state and targets, its outputs
+  vs RATE.ROut/POut/YOut (rmse / std of the recorded output); ``ctrl tgt`` the same for its rate
+  targets vs RATE.RDes/PDes/YDes (the angle controller alone);
+* ``plant``: the identified plant driven by the *recorded* outputs plus the reconstructed
+  disturbance, restarted from the recorded state every ``--horizon`` seconds, attitude vs
+  recorded (rmse / rmse(setpoint - recorded), the fidelity ratio's denominator);
+* ``kin``: the floor of ``plant``: the recorded attitude vs the integral of the recorded body
+  rates over the same horizon (no plant can do better than the log's own kinematics);
+* ``loop``: the closed-loop self-replay's fidelity ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+import flightlog  # noqa: E402
+from flightlog.replay import log_replay  # noqa: E402
+from flightlog.replay.diagnosis import (controller_on_recorded_state, kinematic_consistency,
+                                        plant_on_recorded_outputs)  # noqa: E402
+from flightlog.replay.identify import AXES  # noqa: E402
+
+
+def diagnose(log, horizon_s: float) -> dict | None:
+    """Per axis {ctrl_out, ctrl_tgt, plant, loop} ratios of one log (None: nothing replayed)."""
+    result = log_replay.replay_log(log, mode="attitude", controllers=["as_flown"], spreads=False)
+    if not result.runs or not result.reconstructions:
+        return None
+    run = result.runs[0]
+    plant = log_replay._identified_plant(result.identified)
+    ctrl = log_replay._controller("as_flown", plant, log, result.gains, result.identified)
+    rec = log_replay.recorded_signals(log, result.gains.output_scale)
+    memories = [log_replay._warm_memory(ctrl, recon, plant, rec) for recon in result.reconstructions]
+    ctrl_check = controller_on_recorded_state(ctrl, [r.reference for r in result.references], rec, memories)
+    baseline = {a: run.fidelity[a]["baseline_rmse"] for a in AXES if a in run.fidelity}
+    plant_check = plant_on_recorded_outputs(plant.vehicle, result.references, result.reconstructions, rec,
+                                            horizon_s, baseline)
+    kin = kinematic_consistency(rec, [(r.start_s, r.end_s) for r in result.references], horizon_s, baseline)
+    out = {}
+    for axis in AXES:
+        out[axis] = {"kin": kin.get(axis), "ctrl_out": ctrl_check["output"].get(axis), "ctrl_tgt": ctrl_check["rate_target"].get(axis),
+                     "plant": plant_check.get(axis), "loop": run.fidelity.get(axis, {}).get("ratio")}
+    return out
+
+
+def _fmt(check) -> str:
+    if check is None:
+        return "-"
+    value = check if isinstance(check, float) else check.ratio
+    return "-" if value is None or not np.isfinite(value) else f"{value:.2f}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("logs", nargs="*")
+    parser.add_argument("--horizon", type=float, default=1.0, help="plant check restart interval, s")
+    args = parser.parse_args(argv)
+    paths = [Path(p) for p in args.logs] or sorted((REPO.parent / "shared" / "real_logs").iterdir())
+    warnings.simplefilter("ignore")
+    cols = ("ctrl tgt", "ctrl out", "kin", "plant", "loop")
+    lines = ["| log | RATE Hz | " + " | ".join(f"{a} {c}" for a in AXES for c in cols) + " |",
+             "|" + "---|" * (2 + 3 * len(cols))]
+    medians: dict[str, list[float]] = {}
+    for path in paths:
+        if path.suffix.lower() not in (".bin", ".log", ".tlog"):
+            continue
+        log = flightlog.read(path)
+        if log.vehicle != "copter" or "RATE" not in log.messages:
+            continue
+        found = diagnose(log, args.horizon)
+        if found is None:
+            continue
+        rate = 1.0 / float(np.median(np.diff(log.messages["RATE"]["time_s"].to_numpy())))
+        cells = []
+        for axis in AXES:
+            for key, col in zip(("ctrl_tgt", "ctrl_out", "kin", "plant", "loop"), cols):
+                text = _fmt(found[axis][key])
+                cells.append(text)
+                if text != "-":
+                    medians.setdefault(f"{axis} {col}", []).append(float(text))
+        lines.append(f"| `{path.name}` | {rate:.0f} | " + " | ".join(cells) + " |")
+        sys.stderr.write(f"{path.name} done\n")
+    lines += ["", "Medians: " + ", ".join(f"{k} {np.median(v):.2f}" for k, v in medians.items()) + "."]
+    sys.stdout.write("\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
