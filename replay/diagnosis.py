@@ -32,11 +32,13 @@ from typing import Sequence
 
 import numpy as np
 
+from flightlog.replay import log_replay
 from flightlog.replay.controllers.as_flown import AsFlown, as_flown_step
 from flightlog.replay.controllers.base import (
     M_SIZE, O_OUT_ROLL, O_RATE_P_D, O_SIZE, O_TAU_X, O_THRUST, ControlOutput,
     torque_per_unit_output,
 )
+from flightlog.replay.disturbances import DisturbanceSet
 from flightlog.replay.identify import AXES
 from flightlog.replay.mixer import mix
 from flightlog.replay.plant import S_ROLL, S_ROLL_RATE, S_W0, PlantOptions, pack_plant
@@ -203,14 +205,12 @@ def steady_rotor_speeds(vehicle: VehicleParams, output: np.ndarray) -> np.ndarra
 def plant_on_recorded_outputs(vehicle: VehicleParams, references, reconstructions, rec: RecordedSignals,
                               horizon_s: float, baseline: dict[str, float], disturbance_rate_hz: float = 100.0) -> dict:
     """Attitude error of the plant driven open loop by the recorded outputs plus the reconstructed
-    disturbance, restarted from the recorded state every ``horizon_s`` (module docstring).
+    disturbance, restarted from the recorded attitude and rates every ``horizon_s`` (module docstring).
 
     ``references`` are :class:`~flightlog.replay.log_reference.LogReference` (x0, grid, plant
     options); ``baseline`` the fidelity ratio's denominator per axis (deg). Returns
     ``{axis: AxisCheck}`` on the recorded ATT samples (deg).
     """
-    from flightlog.replay.disturbances import DisturbanceSet
-
     att = rec.attitude
     t_all, sim_all = [], []
     rng = np.random.default_rng(0)
@@ -252,3 +252,89 @@ def plant_on_recorded_outputs(vehicle: VehicleParams, references, reconstruction
             err = (err + 180.0) % 360.0 - 180.0
         out[axis] = _check(err, np.zeros_like(err), baseline.get(axis, math.nan))
     return out
+
+
+def diagnose(log, horizon_s: float = 1.0) -> dict | None:
+    """The three checks of the module docstring for one log's attitude-mode self-replay.
+
+    Returns per axis ``{ctrl_tgt, ctrl_out, kin, plant: AxisCheck, loop: float}`` (``loop`` the
+    closed-loop fidelity ratio over all flights), or None when nothing was replayed or no
+    disturbance could be reconstructed.
+    """
+    result = log_replay.replay_log(log, mode="attitude", controllers=["as_flown"], spreads=False)
+    if not result.runs or not result.reconstructions:
+        return None
+    run = result.runs[0]
+    plant = (log_replay._identified_plant(result.identified) if result.identified is not None
+             else log_replay._plant_of(result.vehicle))
+    ctrl = log_replay._controller("as_flown", plant, log, result.gains, result.identified)
+    rec = log_replay.recorded_signals(log, result.gains.output_scale)
+    memories = [log_replay._warm_memory(ctrl, recon, plant, rec) for recon in result.reconstructions]
+    ctrl_check = controller_on_recorded_state(ctrl, [r.reference for r in result.references], rec, memories)
+    baseline = {a: run.fidelity[a]["baseline_rmse"] for a in AXES if a in run.fidelity}
+    plant_check = plant_on_recorded_outputs(plant.vehicle, result.references, result.reconstructions, rec,
+                                            horizon_s, baseline)
+    kin = kinematic_consistency(rec, [(r.start_s, r.end_s) for r in result.references], horizon_s, baseline)
+    out = {}
+    for axis in AXES:
+        out[axis] = {"ctrl_tgt": ctrl_check["rate_target"].get(axis), "ctrl_out": ctrl_check["output"].get(axis),
+                     "kin": kin.get(axis), "plant": plant_check.get(axis),
+                     "loop": run.fidelity.get(axis, {}).get("ratio")}
+    return out
+
+
+def position_controller_on_recorded_state(ctrl: AsFlown, result, rec: RecordedSignals, plant=None) -> dict:
+    """Full mode's controller check: the as-flown kernel in ``MODE_POSITION`` stepped on the
+    *recorded* position (the position pairs' actual), EKF velocity and its derivative, attitude
+    and rates; its lean-angle targets vs ATT.DesRoll/DesPitch (deg) and its throttle vs the
+    logged motor throttle, each ``rmse / std(recorded)``. ``result`` is a full-mode
+    :class:`~flightlog.replay.log_replay.ReplayResult`; {} when it has no position windows or velocity."""
+    if result.mode != "full" or rec.velocity is None or rec.attitude_target is None:
+        return {}
+    from flightlog.replay.controllers.base import M_ACC, O_PITCH_D, O_ROLL_D, O_THROTTLE
+    from flightlog.replay.plant import S_PN, S_VN
+
+    pairs = result.recorded.pairs
+    vertical = "z" if "z" in pairs else "alt"
+    sims, times = [], []
+    for ref, recon in zip(result.references, result.reconstructions):
+        t = ref.reference.time_s
+        meas = recorded_measurements(rec, t)
+        for col, axis in ((0, "x"), (1, "y"), (2, vertical)):
+            pair = pairs[axis]
+            ok = np.isfinite(pair.time_s) & np.isfinite(pair.actual)
+            sign = -1.0 if col == 2 else 1.0
+            meas[:, S_PN + col] = sign * np.interp(t, pair.time_s[ok], pair.actual[ok])
+        vel = np.column_stack([rec.velocity.at(t, i) for i in range(3)])
+        meas[:, S_VN:S_VN + 3] = vel
+        meas[:, M_ACC:M_ACC + 3] = np.gradient(vel, t, axis=0)
+        gains = ctrl.packed_gains()
+        mem = (log_replay._warm_memory(ctrl, recon, plant, rec, ref) if plant is not None else None)
+        mem = np.zeros_like(ctrl._mem) if mem is None else mem
+        out = np.zeros(O_SIZE)
+        rows = np.zeros((len(t), 3))
+        values = np.ascontiguousarray(ref.reference.values)
+        for k in range(len(t)):
+            as_flown_step(gains, mem, meas[k], values[k], ref.reference.dt_s, out)
+            rows[k] = (out[O_ROLL_D], out[O_PITCH_D], out[O_THROTTLE])
+        sims.append(rows)
+        times.append(t)
+    windows = [(float(t[0]), float(t[-1])) for t in times]
+    checks = {}
+    for name, channel, column, scale in (("roll_target", rec.attitude_target, 0, 180.0 / math.pi),
+                                         ("pitch_target", rec.attitude_target, 1, 180.0 / math.pi),
+                                         ("throttle", rec.throttle, 0, 1.0)):
+        if channel is None:
+            continue
+        keep = _inside(channel, windows)
+        t_rec = channel.time_s[keep]
+        sim = np.full(len(t_rec), np.nan)
+        for t, rows, (lo, hi) in zip(times, sims, windows):
+            here = (t_rec >= lo) & (t_rec <= hi)
+            sim[here] = np.interp(t_rec[here], t, rows[:, {"roll_target": 0, "pitch_target": 1,
+                                                           "throttle": 2}[name]])
+        recorded = channel.values[keep, column]
+        checks[name] = _check(sim * scale, recorded * scale, float(np.std(recorded * scale)))
+        ok = np.isfinite(sim)
+        checks[name + "_bias"] = float(np.mean(sim[ok] - recorded[ok]) * scale)
+    return checks

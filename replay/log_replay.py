@@ -42,7 +42,10 @@ from flightlog.errors import UsageError
 from flightlog.log import FlightLog
 from flightlog.replay.ardupilot_gains import AsFlownGains, as_flown_gains
 from flightlog.replay.controllers.as_flown import AsFlown
-from flightlog.replay.controllers.base import O_OUT_ROLL, O_THROTTLE, Controller, torque_per_unit_output
+from flightlog.replay.controllers.base import (
+    O_OUT_ROLL, O_THROTTLE, R_AN, R_PN, R_VN, Controller, torque_per_unit_output,
+)
+from flightlog.replay.plant import S_PN
 from flightlog.replay.disturbances import DisturbanceSet
 from flightlog.replay.fidelity import aggregate, compare, output_fidelity
 from flightlog.replay.frames import FIRMWARE_VERSION, state_frames, virtual_source
@@ -55,7 +58,7 @@ from flightlog.replay.recorded import RecordedSignals, recorded_signals
 from flightlog.replay.reconstruct import GRID_HZ, SMOOTH_SAMPLES, Reconstruction, reconstruct
 from flightlog.replay.registry import canonical_name, controller_gains, make_controller
 from flightlog.replay.simulate import DEFAULT_DT_S, SimulationResult, simulate
-from flightlog.replay.vehicle import SIM_PARAMS, VehicleParams, vehicle_from_params
+from flightlog.replay.vehicle import GRAVITY_MPS2, SIM_PARAMS, VehicleParams, vehicle_from_params
 
 SCHEMA = "flightlog.replay/2"
 DEFAULT_CONTROLLERS = ("as_flown", "hybrid", "cascade_pid")
@@ -309,20 +312,22 @@ def _simulate_windows(ctrl: Controller, plant: _Plant, refs: Sequence[LogReferen
         memory0 = None
         if recon is not None:
             members = (recon.disturbance(plant.vehicle),) + members
-            memory0 = _warm_memory(ctrl, recon, plant, rec)
+            memory0 = _warm_memory(ctrl, recon, plant, rec, ref)
         results.append(simulate(ctrl, plant.vehicle, ref.reference, x0=ref.x0, disturbances=DisturbanceSet(members),
                                 rng=rng, plant_options=ref.plant_options, record_every=record_every,
                                 memory0=memory0))
     return tuple(results)
 
 
-def _warm_memory(ctrl: Controller, recon: Reconstruction, plant: _Plant, rec: RecordedSignals) -> np.ndarray | None:
+def _warm_memory(ctrl: Controller, recon: Reconstruction, plant: _Plant, rec: RecordedSignals,
+                 ref: LogReference | None = None) -> np.ndarray | None:
     """The controller's state at the window start, as if it had been flying into the window.
 
     ``as_flown``: the recorded controller's rate integrators, estimated from the recorded rate
-    loop over the window's first :data:`WARM_START_S` (output - P x error - FF x target; the
-    only use of recorded outputs outside the reconstruction, for the initial state like the
-    plant's). Other controllers: in equilibrium with the mean reconstructed disturbance there
+    loop over the window's first :data:`WARM_START_S` (output - P x error - FF x target); in full
+    mode also the position loops' integrators (:func:`_position_integrators`). These and the
+    plant's initial state are the only uses of recorded controller signals outside the
+    reconstruction. Other controllers: in equilibrium with the mean reconstructed disturbance there
     (integrators or adaptive estimates already cancelling it).
     """
     t0 = recon.time_s[0]
@@ -336,12 +341,52 @@ def _warm_memory(ctrl: Controller, recon: Reconstruction, plant: _Plant, rec: Re
             error = target - rec.rates.values[head]
             out = np.column_stack([rec.rate_outputs.at(t[head], i) for i in range(3)])
             values = (out - error * np.asarray(g.rat_p) - target * np.asarray(g.rat_ff)).mean(axis=0)
-            return ctrl.integrator_memory(values)
+            memory = ctrl.integrator_memory(values)
+            if ref is not None and ref.mode == "full":
+                found = _position_integrators(ctrl, rec, ref, t0)
+                if found is not None:
+                    memory = ctrl.with_position_integrators(memory, *found)
+            return memory
     steady = getattr(ctrl, "steady_memory", None)
     if steady is None:
         return None
     head = recon.time_s <= t0 + WARM_START_S
     return steady(recon.angular_accel_rad_s2[head].mean(axis=0), plant.effectiveness)
+
+
+def _position_integrators(ctrl: AsFlown, rec: RecordedSignals, ref: LogReference, t0: float
+                          ) -> tuple[np.ndarray, float] | None:
+    """The recorded position controller's integrators over a window's first :data:`WARM_START_S`:
+    horizontal, the acceleration its lean targets (ATT.DesRoll/DesPitch) asked for less the
+    reference's acceleration feed-forward (the wind it was holding against); vertical, the motor
+    throttle without angle boost less the controller's hover throttle (the hover error it had
+    learned). P and D terms are taken as averaging out over that time."""
+    if rec.attitude_target is None or rec.throttle is None or rec.attitude is None:
+        return None
+    t = rec.attitude_target.time_s
+    head = (t >= t0) & (t <= t0 + WARM_START_S)
+    if not head.any():
+        return None
+    roll_d, pitch_d = rec.attitude_target.values[head, 0], rec.attitude_target.values[head, 1]
+    yaw = rec.attitude.at(t[head], 2)
+    a_fwd = -GRAVITY_MPS2 * np.tan(pitch_d)
+    a_right = GRAVITY_MPS2 * np.tan(roll_d) / np.cos(pitch_d)
+    a_n = a_fwd * np.cos(yaw) - a_right * np.sin(yaw)
+    a_e = a_fwd * np.sin(yaw) + a_right * np.cos(yaw)
+    grid = ref.reference.time_s
+    ff = np.column_stack([np.interp(t[head], grid, ref.reference.values[:, R_AN + i]) for i in range(2)])
+    g = ctrl.gains
+    if rec.velocity is not None:  # less the velocity loop's P (and feed-forward) part
+        pos_err = ref.reference.values[0, R_PN:R_PN + 2] - ref.x0[S_PN:S_PN + 2]
+        ref_vel = np.column_stack([np.interp(t[head], grid, ref.reference.values[:, R_VN + i]) for i in range(2)])
+        vel_t = g.posxy_p * pos_err + ref_vel
+        vel = np.column_stack([rec.velocity.at(t[head], i) for i in range(2)])
+        ff = ff + g.velxy_p * (vel_t - vel) + g.velxy_ff * vel_t
+    accel = np.array([a_n.mean(), a_e.mean()]) - ff.mean(axis=0)
+    thr = rec.throttle.at(t[head])
+    if ctrl.gains.angle_boost:
+        thr = thr * np.clip(np.cos(rec.attitude.at(t[head], 0)) * np.cos(rec.attitude.at(t[head], 1)), 0.1, 1.0)
+    return accel, float(thr.mean() - ctrl.gains.thr_hover)
 
 
 def _pairs_of(run_log: FlightLog, recorded_pairs: dict) -> dict[str, SignalPair]:

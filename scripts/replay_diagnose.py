@@ -30,32 +30,8 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 import flightlog  # noqa: E402
-from flightlog.replay import log_replay  # noqa: E402
-from flightlog.replay.diagnosis import (controller_on_recorded_state, kinematic_consistency,
-                                        plant_on_recorded_outputs)  # noqa: E402
+from flightlog.replay.diagnosis import diagnose  # noqa: E402
 from flightlog.replay.identify import AXES  # noqa: E402
-
-
-def diagnose(log, horizon_s: float) -> dict | None:
-    """Per axis {ctrl_out, ctrl_tgt, plant, loop} ratios of one log (None: nothing replayed)."""
-    result = log_replay.replay_log(log, mode="attitude", controllers=["as_flown"], spreads=False)
-    if not result.runs or not result.reconstructions:
-        return None
-    run = result.runs[0]
-    plant = log_replay._identified_plant(result.identified)
-    ctrl = log_replay._controller("as_flown", plant, log, result.gains, result.identified)
-    rec = log_replay.recorded_signals(log, result.gains.output_scale)
-    memories = [log_replay._warm_memory(ctrl, recon, plant, rec) for recon in result.reconstructions]
-    ctrl_check = controller_on_recorded_state(ctrl, [r.reference for r in result.references], rec, memories)
-    baseline = {a: run.fidelity[a]["baseline_rmse"] for a in AXES if a in run.fidelity}
-    plant_check = plant_on_recorded_outputs(plant.vehicle, result.references, result.reconstructions, rec,
-                                            horizon_s, baseline)
-    kin = kinematic_consistency(rec, [(r.start_s, r.end_s) for r in result.references], horizon_s, baseline)
-    out = {}
-    for axis in AXES:
-        out[axis] = {"kin": kin.get(axis), "ctrl_out": ctrl_check["output"].get(axis), "ctrl_tgt": ctrl_check["rate_target"].get(axis),
-                     "plant": plant_check.get(axis), "loop": run.fidelity.get(axis, {}).get("ratio")}
-    return out
 
 
 def _fmt(check) -> str:

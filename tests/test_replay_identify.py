@@ -15,6 +15,7 @@ import flightlog
 from flightlog.formats.dataflash_writer import write_dataflash
 from flightlog.replay.ardupilot_gains import CDEG_PER_RAD, OUTPUT_SPAN_3_3, AsFlownGains, as_flown_gains
 from flightlog.replay.controllers.base import torque_per_unit_output
+from flightlog.replay.diagnosis import diagnose, plant_on_recorded_outputs
 from flightlog.replay.disturbances import (
     BoundedRandomTorque, ConstantTorque, DisturbanceContext, DisturbanceSet, DrydenWind,
 )
@@ -214,3 +215,28 @@ def test_a_log_without_rate_outputs_says_what_the_replay_cannot_do(slow_mission,
     assert not result.to_dict()["reconstruction"]["available"]
     assert any("ROut" in note for note in result.notes)
     assert any("as_flown (self-replay) not run" in note for note in result.notes)
+
+
+# ----------------------------------------------------------------------------- diagnosis (open-loop checks)
+
+
+def test_diagnosis_checks_are_near_zero_with_the_known_plant_and_controller(fast_mission):
+    """Known truth at 50 Hz: the as-flown controller stepped on the recorded state computes the
+    recorded rate targets and outputs (measured 0.01 and 0.07-0.09 of their spread), the log's
+    attitude is the integral of its rates (0.01), and the plant driven by the recorded outputs
+    plus the reconstructed disturbance follows the recorded attitude over 1 s open loop: 0.18 of
+    the baseline with the disturbance sampled at the simulation rate, 0.66-0.69 with the 100 Hz
+    hold the simulation uses (which the closed loop corrects: its ratio stays 0.02-0.03)."""
+    log = fast_mission.log()
+    found = diagnose(log, 1.0)
+    for axis in ("roll", "pitch", "yaw"):
+        checks = found[axis]
+        assert checks["ctrl_tgt"].ratio < 0.03 and checks["ctrl_out"].ratio < 0.15, (axis, checks)
+        assert checks["kin"].ratio < 0.03 and checks["plant"].ratio < 0.9 and checks["loop"] < 0.08, (axis, checks)
+    result = replay_log(log, mode="attitude", controllers=["as_flown"], spreads=False)
+    rec = recorded_signals(log)
+    baseline = {a: result.runs[0].fidelity[a]["baseline_rmse"] for a in ("roll", "pitch", "yaw")}
+    fine = plant_on_recorded_outputs(VEHICLE, result.references, result.reconstructions, rec, 1.0, baseline,
+                                     disturbance_rate_hz=400.0)
+    for axis in ("roll", "pitch", "yaw"):
+        assert fine[axis].ratio < 0.3 and fine[axis].ratio < found[axis]["plant"].ratio, (axis, fine[axis])

@@ -52,7 +52,7 @@ from flightlog.replay.controllers.base import (
     flat_gains, rate_integrators, rate_output, torque_per_unit_output,
 )
 from flightlog.replay.kernels import (
-    PID_SLOTS, clamp, lowpass2_step, pid_step, rate_axis, shape_angle, sqrt_controller, wrap_pi,
+    PID_INTEG, PID_SLOTS, clamp, lowpass2_step, pid_step, rate_axis, shape_angle, sqrt_controller, wrap_pi,
 )
 from flightlog.replay.plant import S_PD, S_PN, S_ROLL, S_ROLL_RATE, S_VD, S_VN
 from flightlog.replay.vehicle import GRAVITY_MPS2, VehicleParams
@@ -266,6 +266,18 @@ class AsFlown(CompiledController):
     def integrator_memory(self, values) -> np.ndarray:
         """Memory with the rate integrators at ``values`` (normalised output units, within IMAX)."""
         return rate_integrators(values, self.gains.rat_imax, _MEM_RATE)
+
+    def with_position_integrators(self, memory: np.ndarray, accel_ne_mps2, throttle: float) -> np.ndarray:
+        """``memory`` (copied) with the horizontal velocity PIDs' integrators at ``accel_ne_mps2``
+        (m/s^2, north and east, within PSC_VELXY_IMAX) and the vertical acceleration PID's at
+        ``throttle`` (throttle units above MOT_THST_HOVER, within its IMAX)."""
+        mem = np.array(memory, dtype=np.float64, copy=True)
+        k = self.gains
+        for axis in range(2):
+            mem[_MEM_VELXY + axis * PID_SLOTS + PID_INTEG] = clamp(float(accel_ne_mps2[axis]), -k.velxy_imax_mps2,
+                                                                   k.velxy_imax_mps2)
+        mem[_MEM_ACCZ + PID_INTEG] = clamp(float(throttle), -k.accz_imax, k.accz_imax)
+        return mem
 
     def describe(self) -> dict:
         return {"controller": self.name, "generation": self.gains.generation, "gains": flat_gains(self.gains),
