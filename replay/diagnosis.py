@@ -203,12 +203,14 @@ def steady_rotor_speeds(vehicle: VehicleParams, output: np.ndarray) -> np.ndarra
 
 
 def plant_on_recorded_outputs(vehicle: VehicleParams, references, reconstructions, rec: RecordedSignals,
-                              horizon_s: float, baseline: dict[str, float], disturbance_rate_hz: float = 100.0) -> dict:
+                              horizon_s: float, baseline: dict[str, float],
+                              disturbance_rate_hz: float | None = None) -> dict:
     """Attitude error of the plant driven open loop by the recorded outputs plus the reconstructed
     disturbance, restarted from the recorded attitude and rates every ``horizon_s`` (module docstring).
 
     ``references`` are :class:`~flightlog.replay.log_reference.LogReference` (x0, grid, plant
-    options); ``baseline`` the fidelity ratio's denominator per axis (deg). Returns
+    options); ``baseline`` the fidelity ratio's denominator per axis (deg); ``disturbance_rate_hz``
+    how often the disturbance is sampled (default: as the self-replay samples it). Returns
     ``{axis: AxisCheck}`` on the recorded ATT samples (deg).
     """
     att = rec.attitude
@@ -232,8 +234,9 @@ def plant_on_recorded_outputs(vehicle: VehicleParams, references, reconstruction
                 rotors = steady_rotor_speeds(vehicle, playback.step(0.0, meas, sub.values[0]).values)
                 playback.reset()
             x0[S_W0:S_W0 + MAX_MOTORS] = rotors
+            rate_hz = disturbance_rate_hz or log_replay.reconstructed_disturbance_rate_hz(ref, recon)
             result = simulate(playback, vehicle, sub, x0=x0, disturbances=dist, rng=rng,
-                              plant_options=ref.plant_options, disturbance_rate_hz=disturbance_rate_hz)
+                              plant_options=ref.plant_options, disturbance_rate_hz=rate_hz)
             rotors = result.state[-1, S_W0:S_W0 + MAX_MOTORS].copy()  # driven by the outputs alone: continuous
             t_all.append(result.time_s)
             sim_all.append(result.state[:, S_ROLL:S_ROLL + 3])

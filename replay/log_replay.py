@@ -57,7 +57,7 @@ from flightlog.replay.output_error import refine_effectiveness
 from flightlog.replay.recorded import RecordedSignals, recorded_signals
 from flightlog.replay.reconstruct import GRID_HZ, SMOOTH_SAMPLES, Reconstruction, reconstruct
 from flightlog.replay.registry import canonical_name, controller_gains, make_controller
-from flightlog.replay.simulate import DEFAULT_DT_S, SimulationResult, simulate
+from flightlog.replay.simulate import DEFAULT_DT_S, DISTURBANCE_RATE_HZ, SimulationResult, simulate
 from flightlog.replay.vehicle import GRAVITY_MPS2, SIM_PARAMS, VehicleParams, vehicle_from_params
 
 SCHEMA = "flightlog.replay/2"
@@ -315,8 +315,16 @@ def _simulate_windows(ctrl: Controller, plant: _Plant, refs: Sequence[LogReferen
             memory0 = _warm_memory(ctrl, recon, plant, rec, ref)
         results.append(simulate(ctrl, plant.vehicle, ref.reference, x0=ref.x0, disturbances=DisturbanceSet(members),
                                 rng=rng, plant_options=ref.plant_options, record_every=record_every,
-                                memory0=memory0))
+                                memory0=memory0, disturbance_rate_hz=reconstructed_disturbance_rate_hz(ref, recon)))
     return tuple(results)
+
+
+def reconstructed_disturbance_rate_hz(ref: LogReference, recon: Reconstruction | None) -> float:
+    """How often a window's disturbances are sampled: at every simulation step when it flies through
+    a reconstruction (its ``d`` nearly cancels the recorded effort's torque, so holding it over
+    10 ms against the rotors' continuous response leaves a residual the plant integrates:
+    docs/replay_real_logs.md), else the simulator's default."""
+    return 1.0 / ref.reference.dt_s if recon is not None else DISTURBANCE_RATE_HZ
 
 
 def _warm_memory(ctrl: Controller, recon: Reconstruction, plant: _Plant, rec: RecordedSignals,

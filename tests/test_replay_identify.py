@@ -179,10 +179,10 @@ def test_reconstruction_recovers_the_known_disturbance(fast_mission, slow_missio
 # ----------------------------------------------------------------------------- self-replay, counterfactual
 
 
-@pytest.mark.parametrize("rate_hz, bound", [(50.0, 0.08), (10.0, 0.4)])
+@pytest.mark.parametrize("rate_hz, bound", [(50.0, 0.04), (10.0, 0.4)])
 def test_self_replay_with_the_matching_controller_reproduces_the_flight(fast_mission, slow_mission, rate_hz, bound):
-    """Known plant and controller: 0.03 at 50 Hz logging; 10 Hz leaves 0.2-0.35 (what 10 Hz
-    samples of the outputs cannot resolve of the disturbance)."""
+    """Known plant and controller: 0.01-0.02 at 50 Hz logging; 10 Hz leaves 0.02 (yaw) to 0.34-0.38
+    (roll, pitch): what 10 Hz samples of the outputs cannot resolve of the disturbance."""
     mission = fast_mission if rate_hz == 50.0 else slow_mission
     result = replay_log(mission.log(), mode="attitude", controllers=["as_flown"], spreads=False)
     run = result.runs[0]
@@ -224,19 +224,18 @@ def test_diagnosis_checks_are_near_zero_with_the_known_plant_and_controller(fast
     """Known truth at 50 Hz: the as-flown controller stepped on the recorded state computes the
     recorded rate targets and outputs (measured 0.01 and 0.07-0.09 of their spread), the log's
     attitude is the integral of its rates (0.01), and the plant driven by the recorded outputs
-    plus the reconstructed disturbance follows the recorded attitude over 1 s open loop: 0.18 of
-    the baseline with the disturbance sampled at the simulation rate, 0.66-0.69 with the 100 Hz
-    hold the simulation uses (which the closed loop corrects: its ratio stays 0.02-0.03)."""
+    plus the reconstructed disturbance follows the recorded attitude over 1 s open loop (0.18-0.19
+    of the baseline with the disturbance sampled every step as the self-replay does; 0.66-0.69
+    when it is held over 10 ms, the simulator's default for its own disturbance models)."""
     log = fast_mission.log()
     found = diagnose(log, 1.0)
     for axis in ("roll", "pitch", "yaw"):
         checks = found[axis]
         assert checks["ctrl_tgt"].ratio < 0.03 and checks["ctrl_out"].ratio < 0.15, (axis, checks)
-        assert checks["kin"].ratio < 0.03 and checks["plant"].ratio < 0.9 and checks["loop"] < 0.08, (axis, checks)
+        assert checks["kin"].ratio < 0.03 and checks["plant"].ratio < 0.3 and checks["loop"] < 0.05, (axis, checks)
     result = replay_log(log, mode="attitude", controllers=["as_flown"], spreads=False)
-    rec = recorded_signals(log)
     baseline = {a: result.runs[0].fidelity[a]["baseline_rmse"] for a in ("roll", "pitch", "yaw")}
-    fine = plant_on_recorded_outputs(VEHICLE, result.references, result.reconstructions, rec, 1.0, baseline,
-                                     disturbance_rate_hz=400.0)
-    for axis in ("roll", "pitch", "yaw"):
-        assert fine[axis].ratio < 0.3 and fine[axis].ratio < found[axis]["plant"].ratio, (axis, fine[axis])
+    held = plant_on_recorded_outputs(VEHICLE, result.references, result.reconstructions, recorded_signals(log), 1.0,
+                                     baseline, disturbance_rate_hz=DISTURBANCE_RATE_HZ)
+    for axis in ("roll", "pitch"):
+        assert held[axis].ratio > 2.0 * found[axis]["plant"].ratio, (axis, held[axis])
