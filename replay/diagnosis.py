@@ -35,13 +35,13 @@ import numpy as np
 from flightlog.replay import log_replay
 from flightlog.replay.controllers.as_flown import AsFlown, as_flown_step
 from flightlog.replay.controllers.base import (
-    M_SIZE, O_OUT_ROLL, O_RATE_P_D, O_SIZE, O_TAU_X, O_THRUST, ControlOutput,
-    torque_per_unit_output,
+    M_ACC, M_SIZE, O_OUT_ROLL, O_PITCH_D, O_RATE_P_D, O_ROLL_D, O_SIZE, O_TAU_X, O_THROTTLE, O_THRUST,
+    ControlOutput, torque_per_unit_output,
 )
 from flightlog.replay.disturbances import DisturbanceSet
 from flightlog.replay.identify import AXES
 from flightlog.replay.mixer import mix
-from flightlog.replay.plant import S_ROLL, S_ROLL_RATE, S_W0, PlantOptions, pack_plant
+from flightlog.replay.plant import S_PN, S_ROLL, S_ROLL_RATE, S_VN, S_W0, PlantOptions, pack_plant
 from flightlog.replay.recorded import Channel, RecordedSignals
 from flightlog.replay.reconstruct import euler_rates
 from flightlog.replay.simulate import Reference, simulate
@@ -286,17 +286,18 @@ def diagnose(log, horizon_s: float = 1.0) -> dict | None:
     return out
 
 
-def position_controller_on_recorded_state(ctrl: AsFlown, result, rec: RecordedSignals, plant=None) -> dict:
+def position_controller_on_recorded_state(ctrl: AsFlown, result: "log_replay.ReplayResult", rec: RecordedSignals,
+                                          plant: "log_replay._Plant | None" = None) -> dict:
     """Full mode's controller check: the as-flown kernel in ``MODE_POSITION`` stepped on the
     *recorded* position (the position pairs' actual), EKF velocity and its derivative, attitude
     and rates; its lean-angle targets vs ATT.DesRoll/DesPitch (deg) and its throttle vs the
-    logged motor throttle, each ``rmse / std(recorded)``. ``result`` is a full-mode
-    :class:`~flightlog.replay.log_replay.ReplayResult`; {} when it has no position windows or velocity."""
+    logged motor throttle, each an :class:`AxisCheck` (``rmse / std(recorded)``), and under
+    ``bias`` their mean differences (deg, throttle). The controller starts as the self-replay's
+    does (``plant`` given: :func:`~flightlog.replay.log_replay._warm_memory`), else from zeros.
+    ``result`` is a full-mode :class:`~flightlog.replay.log_replay.ReplayResult`; {} when it has
+    no position windows, velocity or attitude targets."""
     if result.mode != "full" or rec.velocity is None or rec.attitude_target is None:
         return {}
-    from flightlog.replay.controllers.base import M_ACC, O_PITCH_D, O_ROLL_D, O_THROTTLE
-    from flightlog.replay.plant import S_PN, S_VN
-
     pairs = result.recorded.pairs
     vertical = "z" if "z" in pairs else "alt"
     sims, times = [], []
@@ -323,7 +324,7 @@ def position_controller_on_recorded_state(ctrl: AsFlown, result, rec: RecordedSi
         sims.append(rows)
         times.append(t)
     windows = [(float(t[0]), float(t[-1])) for t in times]
-    checks = {}
+    checks: dict = {"bias": {}}
     for name, channel, column, scale in (("roll_target", rec.attitude_target, 0, 180.0 / math.pi),
                                          ("pitch_target", rec.attitude_target, 1, 180.0 / math.pi),
                                          ("throttle", rec.throttle, 0, 1.0)):
@@ -339,5 +340,5 @@ def position_controller_on_recorded_state(ctrl: AsFlown, result, rec: RecordedSi
         recorded = channel.values[keep, column]
         checks[name] = _check(sim * scale, recorded * scale, float(np.std(recorded * scale)))
         ok = np.isfinite(sim)
-        checks[name + "_bias"] = float(np.mean(sim[ok] - recorded[ok]) * scale)
+        checks["bias"][name] = float(np.mean(sim[ok] - recorded[ok]) * scale) if ok.any() else math.nan
     return checks

@@ -14,6 +14,9 @@ Three numbers per axis (``flightlog.replay.diagnosis``), attitude mode:
 * ``kin``: the floor of ``plant``: the recorded attitude vs the integral of the recorded body
   rates over the same horizon (no plant can do better than the log's own kinematics);
 * ``loop``: the closed-loop self-replay's fidelity ratio.
+
+Then, for logs with position targets, the full-mode controller check
+(``position_controller_on_recorded_state``).
 """
 
 from __future__ import annotations
@@ -30,7 +33,8 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 import flightlog  # noqa: E402
-from flightlog.replay.diagnosis import diagnose  # noqa: E402
+from flightlog.replay import log_replay  # noqa: E402
+from flightlog.replay.diagnosis import diagnose, position_controller_on_recorded_state  # noqa: E402
 from flightlog.replay.identify import AXES  # noqa: E402
 
 
@@ -52,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     lines = ["| log | RATE Hz | " + " | ".join(f"{a} {c}" for a in AXES for c in cols) + " |",
              "|" + "---|" * (2 + 3 * len(cols))]
     medians: dict[str, list[float]] = {}
+    full_paths: list[Path] = []
     for path in paths:
         if path.suffix.lower() not in (".bin", ".log", ".tlog"):
             continue
@@ -61,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         found = diagnose(log, args.horizon)
         if found is None:
             continue
+        full_paths.append(path)
         rate = 1.0 / float(np.median(np.diff(log.messages["RATE"]["time_s"].to_numpy())))
         cells = []
         for axis in AXES:
@@ -71,7 +77,22 @@ def main(argv: list[str] | None = None) -> int:
                     medians.setdefault(f"{axis} {col}", []).append(float(text))
         lines.append(f"| `{path.name}` | {rate:.0f} | " + " | ".join(cells) + " |")
         sys.stderr.write(f"{path.name} done\n")
-    lines += ["", "Medians: " + ", ".join(f"{k} {np.median(v):.2f}" for k, v in medians.items()) + "."]
+    lines += ["", "Medians: " + ", ".join(f"{k} {np.median(v):.2f}" for k, v in medians.items()) + ".", "",
+              "Full mode, the position controller on the recorded state (lean targets vs ATT.DesRoll/DesPitch, "
+              "throttle vs the logged throttle: rmse / std, mean difference in deg / throttle):", "",
+              "| log | roll target | pitch target | throttle |", "|---|---|---|---|"]
+    for path in full_paths:
+        log = flightlog.read(path)
+        result = log_replay.replay_log(log, mode="full", controllers=["as_flown"], spreads=False)
+        if result.mode != "full" or not result.reconstructions:
+            continue
+        plant = log_replay._identified_plant(result.identified)
+        ctrl = log_replay._controller("as_flown", plant, log, result.gains, result.identified)
+        checks = position_controller_on_recorded_state(
+            ctrl, result, log_replay.recorded_signals(log, result.gains.output_scale), plant)
+        cells = [f"{checks[k].ratio:.2f} ({checks['bias'][k]:+.3g})" if k in checks else "-"
+                 for k in ("roll_target", "pitch_target", "throttle")]
+        lines.append(f"| `{path.name}` | " + " | ".join(cells) + " |")
     sys.stdout.write("\n".join(lines) + "\n")
     return 0
 

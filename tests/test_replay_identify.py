@@ -239,3 +239,15 @@ def test_diagnosis_checks_are_near_zero_with_the_known_plant_and_controller(fast
                                      baseline, disturbance_rate_hz=DISTURBANCE_RATE_HZ)
     for axis in ("roll", "pitch"):
         assert held[axis].ratio > 2.0 * found[axis]["plant"].ratio, (axis, held[axis])
+
+
+def test_full_self_replay_starts_with_the_recorded_position_integrators(fast_mission):
+    """Full mode on known truth (50 Hz): with the position loops' integrators estimated from the
+    window's first 0.5 s (lean targets less the velocity P and feed-forward; throttle less hover)
+    the self-replay reproduces position and height (measured x 0.01, y 0.07, z 0.04; roll, pitch,
+    yaw 0.01-0.03); started from empty integrators it was x 0.15, y 0.28, z 0.07, roll 0.10."""
+    result = replay_log(fast_mission.log(), mode="full", controllers=["as_flown"], spreads=False)
+    assert result.mode == "full"
+    fid = result.runs[0].fidelity
+    for axis, bound in (("roll", 0.06), ("pitch", 0.06), ("yaw", 0.06), ("x", 0.05), ("y", 0.15), ("z", 0.08)):
+        assert fid[axis]["n"] > 1000 and fid[axis]["ratio"] < bound, (axis, fid[axis])

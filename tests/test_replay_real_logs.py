@@ -108,7 +108,9 @@ def test_self_replay_runs_on_every_real_log_with_rate(self_replays):
 
 def test_median_self_replay_ratio_over_the_real_flights(self_replays):
     """The issue's goal is a median ratio <= 0.3 for roll, pitch and yaw; measured (attitude mode,
-    10-24 Hz RATE) it is about 0.5-0.65, so that goal is not met; this guards what is achieved."""
+    9 flights, 10-50 Hz RATE) roll 0.50, pitch 0.43, yaw 0.64, so that goal is not met (10 Hz
+    logging alone leaves 0.34-0.38 on roll and pitch with a perfect model); this guards what is
+    achieved (docs/replay_real_logs.md)."""
     ratios = {axis: [] for axis in ("roll", "pitch", "yaw")}
     for result in self_replays.values():
         for fid in result.runs[0].flight_fidelity:
@@ -117,4 +119,29 @@ def test_median_self_replay_ratio_over_the_real_flights(self_replays):
                     ratios[axis].append(fid[axis]["ratio"])
     for axis, values in ratios.items():
         assert len(values) >= 5, axis
-        assert float(np.median(values)) < 0.8, (axis, sorted(values))
+        bound = {"roll": 0.6, "pitch": 0.55, "yaw": 0.75}[axis]
+        assert float(np.median(values)) < bound, (axis, sorted(values))
+
+
+def test_median_full_self_replay_ratio_where_position_targets_exist():
+    """Full mode (4 flights with position and height targets): measured medians roll 0.79,
+    pitch 0.95, x 0.72, y 0.94, alt 0.73 -- the goal (<= 0.3) is not met; the simulated position
+    loop adds its own errors (docs/replay_real_logs.md). This guards what is achieved."""
+    ratios: dict[str, list[float]] = {axis: [] for axis in ("roll", "pitch", "x", "y", "alt")}
+    for path in real_log_paths():
+        log = read(path)
+        if log.vehicle != "copter" or "RATE" not in log.messages or not has_position_targets(log):
+            continue
+        result = replay_log(log, mode="full", controllers=["as_flown"], spreads=False)
+        if result.mode != "full" or not result.runs:
+            continue
+        for fid in result.runs[0].flight_fidelity:
+            for axis in ratios:
+                if fid.get(axis, {}).get("ratio") is not None:
+                    ratios[axis].append(fid[axis]["ratio"])
+    if not ratios["x"]:
+        pytest.skip("no real logs with position targets and RATE")
+    bounds = {"roll": 0.9, "pitch": 1.1, "x": 0.85, "y": 1.05, "alt": 0.85}
+    for axis, values in ratios.items():
+        assert len(values) >= 3, axis
+        assert float(np.median(values)) < bounds[axis], (axis, sorted(values))
