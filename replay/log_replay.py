@@ -187,8 +187,10 @@ class ReplayResult:
         total = Reconstruction(grid, ang, lin)
         return {"available": True, "reason": None,
                 "method": (f"d = q''_rec - f(q, q')_rec - B lag(u_rec) per Euler axis; D = a_rec - (g e3 - T/m R e3) "
-                           f"NED; {GRID_HZ:g} Hz grid inside each gap-free window, Gaussian smoothing of "
-                           f"{SMOOTH_SAMPLES:g} logged sample"),
+                           f"NED; B lag(u_rec) and T/m are the recorded outputs and throttle through the simulated "
+                           f"rotors (mixer, motor limits, rotor-speed lag); {GRID_HZ:g} Hz grid inside each "
+                           f"gap-free window, Gaussian smoothing of {SMOOTH_SAMPLES:g} logged sample; applied at "
+                           f"every simulation step"),
                 "sources": self.reconstructions[0].sources,
                 "windows": [{"window_s": list(r.window_s), "summary": r.summary()} for r in self.reconstructions],
                 "summary": total.summary()}
