@@ -36,6 +36,7 @@ import flightlog  # noqa: E402
 from flightlog.replay import log_replay  # noqa: E402
 from flightlog.replay.diagnosis import diagnose, position_controller_on_recorded_state  # noqa: E402
 from flightlog.replay.identify import AXES  # noqa: E402
+from replay_table import copter_logs_with_rate, rate_hz  # noqa: E402  (scripts/ is on sys.path)
 
 
 def _fmt(check) -> str:
@@ -57,17 +58,12 @@ def main(argv: list[str] | None = None) -> int:
              "|" + "---|" * (2 + 3 * len(cols))]
     medians: dict[str, list[float]] = {}
     full_paths: list[Path] = []
-    for path in paths:
-        if path.suffix.lower() not in (".bin", ".log", ".tlog"):
-            continue
-        log = flightlog.read(path)
-        if log.vehicle != "copter" or "RATE" not in log.messages:
-            continue
+    for path, log in copter_logs_with_rate(paths):
         found = diagnose(log, args.horizon)
         if found is None:
             continue
         full_paths.append(path)
-        rate = 1.0 / float(np.median(np.diff(log.messages["RATE"]["time_s"].to_numpy())))
+        rate = rate_hz(log)
         cells = []
         for axis in AXES:
             for key, col in zip(("ctrl_tgt", "ctrl_out", "kin", "plant", "loop"), cols):

@@ -28,6 +28,21 @@ from flightlog.replay.log_replay import replay_log  # noqa: E402
 AXES = ("roll", "pitch", "yaw", "x", "y", "z", "alt")
 
 
+def copter_logs_with_rate(paths):
+    """``(path, log)`` for every readable copter log among ``paths`` that has RATE."""
+    for path in paths:
+        if path.suffix.lower() not in (".bin", ".log", ".tlog"):
+            continue
+        log = flightlog.read(path)
+        if log.vehicle == "copter" and "RATE" in log.messages:
+            yield path, log
+
+
+def rate_hz(log) -> float:
+    """RATE's median logging rate, Hz."""
+    return 1.0 / float(np.median(np.diff(log.messages["RATE"]["time_s"].to_numpy())))
+
+
 def _cell(fid: dict, axis: str) -> str:
     entry = fid.get(axis)
     if not entry or entry.get("ratio") is None:
@@ -50,19 +65,14 @@ def main(argv: list[str] | None = None) -> int:
              "| log | firmware | flight | RATE Hz | " + " | ".join(axes) + " | effectiveness roll/pitch/yaw (rad/s^2) |",
              "|" + "---|" * (5 + len(axes))]
     ratios: dict[str, list[float]] = {a: [] for a in axes}
-    for path in paths:
-        if path.suffix.lower() not in (".bin", ".log", ".tlog"):
-            continue
-        log = flightlog.read(path)
-        if log.vehicle != "copter" or "RATE" not in log.messages:
-            continue
+    for path, log in copter_logs_with_rate(paths):
         result = replay_log(log, mode=args.mode, controllers=["as_flown"], spreads=False)
         fw = log.firmware.version if log.firmware is not None else "?"
         if not result.runs:
             lines.append(f"| `{path.name}` | {fw} | - | - | " + " | ".join("-" for _ in axes)
                          + f" | {'; '.join(result.notes)[:120]} |")
             continue
-        rate = 1.0 / float(np.median(np.diff(log.messages["RATE"]["time_s"].to_numpy())))
+        rate = rate_hz(log)
         eff = result.identified.effectiveness
         eff_text = " / ".join(f"{e.value:.3g} ({e.provenance})" for e in eff.values())
         for fe, fid in zip(result.runs[0].evaluation.flights, result.runs[0].flight_fidelity):
