@@ -10,7 +10,8 @@ normalised), ``B`` the identified effectiveness, ``a`` the vehicle's rate dampin
 the motor lag. ``B lag(u_rec)`` (and the thrust below) is what the simulated vehicle's rotors make
 of the recorded outputs and throttle (:func:`rotor_accelerations`: the plant's mixer, motor limits
 and rotor-speed lag, plus the rotors' gyroscopic torque), so the plant driven by the recorded
-efforts through ``d`` reproduces the recorded rates exactly up to sampling. Per translational
+efforts through ``d`` reproduces the recorded rates up to sampling (with ``d`` applied at every
+simulation step, as the self-replay does: ``flightlog.replay.diagnosis`` measures it). Per translational
 axis (NED)::
 
     D(t) = a_rec - (g e3 - T(u_thr, rec) / m  R e3 - K_f / m  v_rec),   T / m = g lag(u_thr) / u_hover
@@ -193,11 +194,10 @@ def _rotor_response(plant, thrust_n, torque_nm, dt, out):
 
 
 def rotor_accelerations(vehicle: VehicleParams, dt_s: float, outputs: np.ndarray, throttle: np.ndarray
-                        ) -> tuple[np.ndarray, np.ndarray]:
-    """What the simulated vehicle's rotors make of recorded efforts: (angular acceleration per
-    Euler axis from the rotor torques and the rotors' gyroscopic term left for the caller, rad/s^2,
-    (n, 3); thrust per unit mass, m/s^2, (n,)) -- the same mixer, motor limits and rotor lag the
-    closed-loop plant applies, so the reconstruction inverts the plant that is simulated.
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What the simulated vehicle's rotors make of recorded efforts -- the same mixer, motor
+    limits and rotor lag the closed-loop plant applies, so the reconstruction inverts the plant
+    that is simulated.
 
     Parameters
     ----------
@@ -208,6 +208,14 @@ def rotor_accelerations(vehicle: VehicleParams, dt_s: float, outputs: np.ndarray
         Normalised roll, pitch, yaw outputs.
     throttle : (n,) array
         0..1 of maximum thrust.
+
+    Returns
+    -------
+    angular_accel_rad_s2 : (n, 3) array
+        Rotor torques over the inertia, per axis.
+    thrust_per_mass_mps2 : (n,) array
+    rotor_speed_sum_rad_s : (n,) array
+        Signed sum of the rotor speeds (for the gyroscopic torque).
     """
     plant = pack_plant(vehicle, PlantOptions(ground=False))
     out = np.zeros((len(throttle), 5))
