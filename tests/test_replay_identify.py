@@ -24,7 +24,7 @@ from flightlog.replay.kernels import shape_angle, sqrt_controller
 from flightlog.replay.log_replay import replay_log
 from flightlog.replay.mission import fly
 from flightlog.replay.recorded import recorded_signals
-from flightlog.replay.reconstruct import reconstruct
+from flightlog.replay.reconstruct import reconstruct, rotor_accelerations
 from flightlog.replay.scenarios import outdoor_wind
 from flightlog.replay.simulate import DISTURBANCE_RATE_HZ, disturbance_step
 from flightlog.replay.vehicle import SIM_PARAMS, preset
@@ -251,3 +251,25 @@ def test_full_self_replay_starts_with_the_recorded_position_integrators(fast_mis
     fid = result.runs[0].fidelity
     for axis, bound in (("roll", 0.06), ("pitch", 0.06), ("yaw", 0.06), ("x", 0.05), ("y", 0.15), ("z", 0.08)):
         assert fid[axis]["n"] > 1000 and fid[axis]["ratio"] < bound, (axis, fid[axis])
+
+
+def test_rotor_accelerations_are_the_plants_mixer_and_rotor_lag():
+    """The reconstruction's view of the recorded efforts: in steady state a normalised output u
+    gives B u exactly, a step approaches it with the motor time constant (63 % after tau), and an
+    output the motors cannot deliver is limited as the simulated mixer limits it."""
+    dt = 0.01
+    n = 200
+    tau = VEHICLE.motor_time_constant_s
+    outputs = np.zeros((n, 3))
+    outputs[50:, 0] = 0.05
+    throttle = np.full(n, VEHICLE.hover_throttle)
+    accel, thrust_per_mass, _ = rotor_accelerations(VEHICLE, dt, outputs, throttle)
+    assert accel[-1, 0] == pytest.approx(TRUE_B[0] * 0.05, rel=1e-3)
+    assert abs(accel[-1, 1]) < 1e-6 * TRUE_B[1] and abs(accel[-1, 2]) < 1e-6 * TRUE_B[2]
+    assert thrust_per_mass[-1] == pytest.approx(VEHICLE.hover_throttle * VEHICLE.max_thrust_n / VEHICLE.mass_kg,
+                                                rel=1e-3)
+    after_tau = 50 + int(round(tau / dt))
+    assert accel[after_tau, 0] / accel[-1, 0] == pytest.approx(1.0 - math.exp(-1.0), abs=0.05)
+    huge = np.tile([3.0, 0.0, 0.0], (n, 1))
+    limited, _, _ = rotor_accelerations(VEHICLE, dt, huge, throttle)
+    assert limited[-1, 0] < 0.8 * TRUE_B[0] * 3.0
