@@ -216,8 +216,8 @@ def main(argv=None) -> int:
         size = path.stat().st_size
         mb = size / 1e6
         print(f"file: {path.name} ({mb:.1f} MB = copies of {args.log.name})")
-        # a settled file (not modified in the last seconds) is memory-mapped; a live one is read
-        # into memory (flightlog.fileio): time both, the settled one first (the usual case)
+        # every file is memory-mapped (reads of the map are SIGBUS-guarded, flightlog.fileio); a
+        # file modified just now was read into memory before the guard: time both cases
         settle(path)
         label, cold, best, best_cpu, rows, median = time_ours(path, args.repeat)
         print(f"ours: {label}")
@@ -227,7 +227,7 @@ def main(argv=None) -> int:
               f"{best_cpu:.4f} s CPU -> {mb / best_cpu:8.1f} MB/s  ({rows} rows); median {median:.4f} s wall")
         path.touch()
         _, _, live, live_cpu, _, live_median = time_ours(path, args.repeat)
-        print(f"  live file (modified just now: read, not mapped), best of {args.repeat}: {live:.4f} s wall; "
+        print(f"  live file (modified just now; mapped too), best of {args.repeat}: {live:.4f} s wall; "
               f"{live_cpu:.4f} s CPU; median {live_median:.4f} s wall")
         settle(path)
         if not args.skip_pymavlink:

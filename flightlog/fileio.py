@@ -6,12 +6,14 @@
   or sparse file) is found without reading it into memory (holes are skipped with
   ``SEEK_HOLE``/``SEEK_DATA``; the rest is scanned backwards in small chunks) and left out of
   what the readers see; :class:`LogFile` reports it as one ``blank_tail`` issue.
-* The DataFlash reader maps the file (no copy: that is what keeps it over 100x faster than
-  pymavlink). A mapping is only safe while the file keeps its size; a file that was modified in
-  the last :data:`LIVE_WINDOW_S` seconds (still being written, copied or rotated) is therefore
-  read with ``read(2)`` into memory instead, where a file that shrinks gives a short read and a
-  clear error rather than SIGBUS. Every read checks the size again at the end: a file that shrank
-  is an :class:`~flightlog.errors.UnreadableLogError`, one that grew keeps what was read (an issue
+* The DataFlash reader maps the file (no copy). A file cut while it is mapped makes a read of
+  its vanished pages raise SIGBUS: every read of the mapped bytes happens in the C kernels of
+  :mod:`flightlog.formats.df_walk` under a SIGBUS guard, which turns that into an ``OSError``
+  and :func:`flightlog.formats.opening.read_parsed` into an
+  :class:`~flightlog.errors.UnreadableLogError` (so a file still being written or rotated is
+  mapped like any other: reading it into memory instead, as before the guard, cost a copy and
+  bought nothing). Every read checks the size again at the end: a file that shrank is an
+  :class:`~flightlog.errors.UnreadableLogError`, one that grew keeps what was read (an issue
   says so).
 * :func:`file_sha256` is the content hash every part of flightlog names a log by (the
   FlightLog's ``source.sha256``, the batch store's key).
@@ -24,7 +26,6 @@ import hashlib
 import mmap
 import os
 import stat
-import time
 from pathlib import Path
 
 import numpy as np
@@ -39,8 +40,6 @@ MIN_BLANK_TAIL_BYTES = 1 << 16
 #: ... and this many blank bytes after the last other byte are still read (a record or line may
 #: end in zero bytes; the readers account for short blank runs themselves)
 BLANK_TAIL_MARGIN_BYTES = 4096
-#: a file modified this recently may still be changing: read it, do not map it
-LIVE_WINDOW_S = 10.0
 
 _BLANK = b"\x00\xff"
 _KIND_NAMES = {stat.S_IFIFO: "a FIFO (named pipe)", stat.S_IFCHR: "a character device",
@@ -127,11 +126,6 @@ class LogFile:
             self._data_end = _blank_tail_start(self.fd, self.size)
         return self._data_end
 
-    @property
-    def live(self) -> bool:
-        """Modified within the last :data:`LIVE_WINDOW_S` seconds (may still be changing)."""
-        return time.time() - self.modified_s < LIVE_WINDOW_S
-
     def read_bytes(self) -> bytes:
         """``[0, data_end)`` as bytes, read (not mapped); a short read is an error."""
         end = self.data_end
@@ -146,10 +140,11 @@ class LogFile:
         return chunks[0] if len(chunks) == 1 else b"".join(chunks)
 
     def buffer(self):
-        """``[0, data_end)`` as a read-only buffer: a private mapping of the file, or (for a
-        live file) the bytes read into memory. Close a mapping with :meth:`release`."""
+        """``[0, data_end)`` as a read-only buffer: a private mapping of the file (the bytes
+        read into memory where the platform has no ``MAP_PRIVATE``). Read a mapping only through
+        the guarded kernels of :mod:`flightlog.formats.df_walk`; close it with :meth:`release`."""
         end = self.data_end
-        if self.live or not hasattr(mmap, "MAP_PRIVATE"):
+        if not hasattr(mmap, "MAP_PRIVATE"):  # pragma: no cover - not POSIX
             out = np.empty(end, dtype=np.uint8)
             view = memoryview(out)
             got = 0
@@ -184,6 +179,14 @@ class LogFile:
             return (f"the file grew from {self.size} to {now} bytes while it was read; "
                     f"the first {self.size} bytes were read")
         return None
+
+    def changed_now(self) -> UnreadableLogError:
+        """The error for a file found changed (its size now in the message)."""
+        try:
+            now = os.fstat(self.fd).st_size
+        except OSError:  # pragma: no cover - a closed descriptor
+            now = 0
+        return self._changed(now)
 
     def _changed(self, now: int) -> UnreadableLogError:
         return UnreadableLogError(self.path, f"changed while it was read: {self.size} bytes when opened, "

@@ -89,3 +89,13 @@ def tiny_text_log(n: int = 40) -> bytes:
             lines.append(f"EV, {t}, 11")
         lines.append(f"ATT, {t}, {0.01 * k:.2f}, {-0.02 * k:.2f}, {(3 * k) % 360:.2f}, 3")
     return text_log(lines)
+
+
+def x25(data: bytes, extra: int) -> int:
+    """MAVLink's x25 CRC of ``data`` then the CRC-extra byte, one byte at a time (the definition)."""
+    crc = 0xFFFF
+    for byte in bytes(data) + bytes([extra]):
+        tmp = (byte ^ crc) & 0xFF
+        tmp = (tmp ^ (tmp << 4)) & 0xFF
+        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+    return crc

@@ -363,7 +363,7 @@ def tlog_packet(data, rng, other):
 def tlog_nan(data, rng, other):
     """NaN / inf in float fields, with the CRC made good again (so the packet is accepted)."""
     from flightlog.formats.tlog import _definitions
-    from flightlog.formats.tlog_kernels_numba import _x25
+    from logbytes import x25
 
     layouts, crc_extra = _definitions()
     buf = np.frombuffer(data, dtype=np.uint8).copy()
@@ -382,7 +382,7 @@ def tlog_nan(data, rng, other):
             continue
         at = p + header + int(rng.choice(floats))
         buf[at:at + 4] = np.frombuffer(struct.pack("<f", float(rng.choice([np.nan, np.inf, -np.inf]))), np.uint8)
-        crc = _x25(buf, p + 1, p + header + length, int(crc_extra[msgid]))
+        crc = x25(buf[p + 1:p + header + length].tobytes(), int(crc_extra[msgid]))
         buf[p + header + length] = crc & 0xFF
         buf[p + header + length + 1] = crc >> 8
     return buf.tobytes()

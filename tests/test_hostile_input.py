@@ -115,12 +115,12 @@ def test_short_blank_tails_are_read_as_before(tmp_path):
     assert not [i for i in flightlog.read(path).issues if i.kind == ISSUE_BLANK_TAIL]
 
 
-@pytest.mark.parametrize("live", [True, False])
-def test_a_file_that_shrinks_while_read_is_an_error_not_sigbus(tmp_path, live, monkeypatch):
+@pytest.mark.parametrize("settled", [True, False])
+def test_a_file_that_shrinks_after_it_was_read_is_an_error(tmp_path, settled, monkeypatch):
     data = SAMPLE.read_bytes()
     path = tmp_path / "shrink.bin"
     path.write_bytes(data)
-    if not live:
+    if settled:
         _old(path)
     import flightlog.formats.dataflash as dataflash
 
@@ -136,16 +136,29 @@ def test_a_file_that_shrinks_while_read_is_an_error_not_sigbus(tmp_path, live, m
         flightlog.read(path)
 
 
-def test_a_live_file_is_read_not_mapped(tmp_path):
-    path = tmp_path / "live.bin"
+@pytest.mark.parametrize("settled", [True, False])
+def test_a_file_cut_while_mapped_is_an_error_not_sigbus(tmp_path, settled, monkeypatch):
+    # just written or long settled, the file is mapped; cut under the walk, its pages vanish and
+    # the guarded kernels turn the SIGBUS into the same clean error
+    path = tmp_path / "cut.bin"
     path.write_bytes(SAMPLE.read_bytes())
-    with fileio.LogFile(path) as f:
-        assert f.live and isinstance(f.buffer(), np.ndarray)
-    _old(path)
+    if settled:
+        _old(path)
     with fileio.LogFile(path) as f:
         buffer = f.buffer()
-        assert not f.live and not isinstance(buffer, np.ndarray)
+        assert not isinstance(buffer, np.ndarray)  # a mapping
         f.release(buffer)
+    import flightlog.formats.dataflash as dataflash
+
+    real_walk = dataflash._walk_log
+
+    def cut_then_walk(buf):
+        os.truncate(path, 0)
+        return real_walk(buf)
+
+    monkeypatch.setattr(dataflash, "_walk_log", cut_then_walk)
+    with pytest.raises(UnreadableLogError, match="changed while it was read"):
+        flightlog.read(path)
 
 
 def test_a_file_that_grows_while_read_keeps_what_was_read(tmp_path, monkeypatch):

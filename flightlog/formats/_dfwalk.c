@@ -1,14 +1,23 @@
 /* Compiled kernels over a DataFlash buffer: flightlog.formats._dfwalk.
  *
- * The same kernels, with the same arguments and results, as the numba ones of df_walk.py
- * (whose docstrings are the specification): the FMT pre-scan pymavlink's indexer makes, the
- * sequential record walk, the copy of every record's bytes into its group's row-major run, the
- * time inheritance of records without a time column, the dedupe of fixed-width strings and the
- * counting sort by type. flightlog.formats.df_walk_native wraps them with the numba kernels'
- * signatures. */
+ * flightlog.formats.df_walk wraps them (its docstrings are the specification): the FMT
+ * pre-scan pymavlink's indexer makes, the sequential record walk, the copy of every record's
+ * bytes into its group's row-major run, byte ranges taken out of the buffer, the time
+ * inheritance of records without a time column, the timed records in file order, the dedupe of
+ * fixed-width strings and the counting sort by type.
+ *
+ * The buffer may be a memory map of the user's file. A file truncated while it is mapped makes
+ * a read of a page past its new end raise SIGBUS, which would kill the process. Every kernel
+ * that reads the buffer therefore runs under fl_guarded(): a SIGBUS handler is installed for
+ * the duration (reference-counted across threads), and a fault inside a guarded kernel jumps
+ * back out of it (siglongjmp) so the kernel fails with a Python exception instead. A SIGBUS
+ * outside any guarded kernel goes to the handler that was there before. */
 #include "_native_buffers.h"
 
 #include <math.h>
+#include <pthread.h>
+#include <setjmp.h>
+#include <signal.h>
 #include <stdlib.h>
 
 #define HEAD1 0xA3
@@ -23,6 +32,88 @@
 #define END_TRUNCATED 1
 
 #define K_I32 "i"
+
+/* ------------------------------------------------------------------ SIGBUS guard */
+static PyObject *BytesVanished = NULL;  /* _dfwalk.BytesVanished, an OSError */
+static pthread_mutex_t guard_lock = PTHREAD_MUTEX_INITIALIZER;
+static int guard_users = 0;
+static struct sigaction guard_previous;
+static __thread sigjmp_buf *guard_env = NULL;
+
+static void
+on_sigbus(int sig, siginfo_t *info, void *context)
+{
+    sigjmp_buf *env = guard_env;
+    if (env != NULL) {
+        siglongjmp(*env, 1);
+    }
+    /* not inside a guarded kernel of this thread: the previous disposition handles the fault
+     * when the faulting instruction runs again */
+    (void)sig;
+    (void)info;
+    (void)context;
+    sigaction(SIGBUS, &guard_previous, NULL);
+}
+
+static int
+guard_install(void)
+{
+    int rc = 0;
+    pthread_mutex_lock(&guard_lock);
+    if (guard_users == 0) {
+        struct sigaction action;
+        memset(&action, 0, sizeof(action));
+        action.sa_sigaction = on_sigbus;
+        action.sa_flags = SA_SIGINFO | SA_NODEFER;
+        sigemptyset(&action.sa_mask);
+        rc = sigaction(SIGBUS, &action, &guard_previous);
+    }
+    if (rc == 0) {
+        guard_users++;
+    }
+    pthread_mutex_unlock(&guard_lock);
+    return rc;
+}
+
+static void
+guard_remove(void)
+{
+    pthread_mutex_lock(&guard_lock);
+    if (--guard_users == 0) {
+        sigaction(SIGBUS, &guard_previous, NULL);
+    }
+    pthread_mutex_unlock(&guard_lock);
+}
+
+/* Run body(arg) without the GIL under the SIGBUS guard. 0: it ran to its end; -1 with a Python
+ * exception set: the buffer's memory vanished under it (OSError) or the handler could not be
+ * installed. body must not allocate (a fault leaves it at once) nor call Python. */
+static int
+fl_guarded(void (*body)(void *), void *arg)
+{
+    if (guard_install() != 0) {
+        PyErr_SetFromErrno(PyExc_OSError);
+        return -1;
+    }
+    volatile int faulted = 0;
+    sigjmp_buf env;
+    Py_BEGIN_ALLOW_THREADS
+    guard_env = &env;
+    if (sigsetjmp(env, 1) == 0) {
+        body(arg);
+    } else {
+        faulted = 1;
+    }
+    guard_env = NULL;
+    Py_END_ALLOW_THREADS
+    guard_remove();
+    if (faulted) {
+        PyErr_SetString(BytesVanished, "the log's memory-mapped bytes vanished while they were read "
+                                       "(the file was truncated)");
+        return -1;
+    }
+    return 0;
+}
 
 /* record length FMT record at off defines, or 0 when the definition is unusable */
 static inline int64_t
@@ -44,25 +135,21 @@ format_length(const uint8_t *buf, Py_ssize_t off, const int64_t *char_sizes)
 }
 
 /* ------------------------------------------------------------------ _prescan */
-static PyObject *
-prescan(PyObject *self, PyObject *args)
-{
-    PyObject *o_buf, *o_out;
+typedef struct {
+    const uint8_t *buf;
+    int64_t *out;
+    Py_ssize_t n, cap, count;
     int store;
-    if (!PyArg_ParseTuple(args, "OOp", &o_buf, &o_out, &store)) {
-        return NULL;
-    }
-    Py_buffer v[2];
-    fl_arg spec[] = {{o_buf, K_U8, 1, 0, "buf"}, {o_out, K_I64, 8, 1, "out"}};
-    if (fl_borrow(spec, 2, v) < 0) {
-        return NULL;
-    }
-    const uint8_t *buf = v[0].buf;
-    int64_t *out = v[1].buf;
-    Py_ssize_t n = fl_len(&v[0]), cap = fl_len(&v[1]), count = 0, i = 0;
+} prescan_job;
+
+static void
+prescan_body(void *arg)
+{
+    prescan_job *job = arg;
+    const uint8_t *buf = job->buf;
+    Py_ssize_t n = job->n, count = 0, i = 0;
     int64_t lengths[256] = {0};
     lengths[FMT_TYPE] = FMT_LENGTH;
-    Py_BEGIN_ALLOW_THREADS
     while (i + 3 < n) {
         if (buf[i] != HEAD1 || buf[i + 1] != HEAD2) {
             i++;
@@ -88,19 +175,119 @@ prescan(PyObject *self, PyObject *args)
             continue;
         }
         if (mtype == FMT_TYPE) {
-            if (store && count < cap) {
-                out[count] = i;
+            if (job->store && count < job->cap) {
+                job->out[count] = i;
             }
             count++;
         }
         i += mlen;
     }
-    Py_END_ALLOW_THREADS
+    job->count = count;
+}
+
+static PyObject *
+prescan(PyObject *self, PyObject *args)
+{
+    PyObject *o_buf, *o_out;
+    int store;
+    if (!PyArg_ParseTuple(args, "OOp", &o_buf, &o_out, &store)) {
+        return NULL;
+    }
+    Py_buffer v[2];
+    fl_arg spec[] = {{o_buf, K_U8, 1, 0, "buf"}, {o_out, K_I64, 8, 1, "out"}};
+    if (fl_borrow(spec, 2, v) < 0) {
+        return NULL;
+    }
+    prescan_job job = {v[0].buf, v[1].buf, fl_len(&v[0]), fl_len(&v[1]), 0, store};
+    int rc = fl_guarded(prescan_body, &job);
     fl_release(v, 2);
-    return PyLong_FromSsize_t(count);
+    return rc < 0 ? NULL : PyLong_FromSsize_t(job.count);
 }
 
 /* ------------------------------------------------------------------ _walk */
+typedef struct {
+    const uint8_t *buf;
+    const int64_t *char_sizes;
+    int64_t *rec_off, *skip_start, *skip_end;
+    uint8_t *rec_type;
+    int64_t lengths[256];
+    Py_ssize_t n, rcap, scap;
+    int validate, store;
+    Py_ssize_t count, nskip, off;
+    int end_state;
+} walk_job;
+
+static void
+walk_body(void *arg)
+{
+    walk_job *job = arg;
+    const uint8_t *buf = job->buf;
+    int64_t *lengths = job->lengths;
+    const int store = job->store, validate = job->validate;
+    Py_ssize_t n = job->n, count = 0, nskip = 0, span_start = 0, off = 0;
+    int skipping = 0, end_state = END_CLEAN;
+    while (n - off >= 3) {
+        if (buf[off] == HEAD1 && buf[off + 1] == HEAD2) {
+            uint8_t mtype = buf[off + 2];
+            int64_t mlen = lengths[mtype];
+            if (mlen > 0) {
+                if (n - off < mlen) {
+                    end_state = END_TRUNCATED;
+                    break;
+                }
+                Py_ssize_t next = off + mlen;
+                if (!(skipping && validate && n - next >= 2 && (buf[next] != HEAD1 || buf[next + 1] != HEAD2))) {
+                    if (skipping) {
+                        if (store && nskip < job->scap) {
+                            job->skip_start[nskip] = span_start;
+                            job->skip_end[nskip] = off;
+                        }
+                        nskip++;
+                        skipping = 0;
+                    }
+                    if (store && count < job->rcap) {
+                        job->rec_off[count] = off;
+                        job->rec_type[count] = mtype;
+                    }
+                    count++;
+                    if (mtype == FMT_TYPE) {
+                        uint8_t defined = buf[off + FMT_TYPE_AT];
+                        if (defined != FMT_TYPE) {
+                            lengths[defined] = format_length(buf, off, job->char_sizes);
+                        }
+                    }
+                    off = next;
+                    continue;
+                }
+            }
+        }
+        if (!skipping) {
+            skipping = 1;
+            span_start = off;
+        }
+        off++;
+    }
+    if (end_state == END_CLEAN && (skipping || off < n)) {
+        /* ran out of bytes while skipping, or 1-2 bytes (no full header) remain: a span to the end */
+        if (!skipping) {
+            span_start = off;
+        }
+        skipping = 1;
+        off = n;
+    }
+    if (skipping) {
+        if (store && nskip < job->scap) {
+            job->skip_start[nskip] = span_start;
+            job->skip_end[nskip] = off;
+        }
+        nskip++;
+    }
+    job->count = count;
+    job->nskip = nskip;
+    job->off = off;
+    job->end_state = end_state;
+}
+
 static PyObject *
 walk(PyObject *self, PyObject *args)
 {
@@ -125,81 +312,67 @@ walk(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "_walk: tables of 256 entries and matching output sizes needed");
         return NULL;
     }
-    const uint8_t *buf = v[0].buf;
-    const int64_t *initial = v[1].buf, *char_sizes = v[2].buf;
-    int64_t *rec_off = v[3].buf, *skip_start = v[5].buf, *skip_end = v[6].buf;
-    uint8_t *rec_type = v[4].buf;
-    Py_ssize_t n = fl_len(&v[0]), rcap = fl_len(&v[3]), scap = fl_len(&v[5]);
-    int64_t lengths[256];
+    walk_job job;
+    memset(&job, 0, sizeof(job));
+    job.buf = v[0].buf;
+    job.char_sizes = v[2].buf;
+    job.rec_off = v[3].buf;
+    job.rec_type = v[4].buf;
+    job.skip_start = v[5].buf;
+    job.skip_end = v[6].buf;
+    job.n = fl_len(&v[0]);
+    job.rcap = fl_len(&v[3]);
+    job.scap = fl_len(&v[5]);
+    job.validate = validate;
+    job.store = store;
+    const int64_t *initial = v[1].buf;
     for (int t = 0; t < 256; t++) {
-        lengths[t] = initial[t] < 0 ? 0 : initial[t];
+        job.lengths[t] = initial[t] < 0 ? 0 : initial[t];
     }
-    lengths[FMT_TYPE] = FMT_LENGTH;
-    Py_ssize_t count = 0, nskip = 0, span_start = 0, off = 0;
-    int skipping = 0, end_state = END_CLEAN;
-    Py_BEGIN_ALLOW_THREADS
-    while (n - off >= 3) {
-        if (buf[off] == HEAD1 && buf[off + 1] == HEAD2) {
-            uint8_t mtype = buf[off + 2];
-            int64_t mlen = lengths[mtype];
-            if (mlen > 0) {
-                if (n - off < mlen) {
-                    end_state = END_TRUNCATED;
-                    break;
-                }
-                Py_ssize_t next = off + mlen;
-                if (!(skipping && validate && n - next >= 2 && (buf[next] != HEAD1 || buf[next + 1] != HEAD2))) {
-                    if (skipping) {
-                        if (store && nskip < scap) {
-                            skip_start[nskip] = span_start;
-                            skip_end[nskip] = off;
-                        }
-                        nskip++;
-                        skipping = 0;
-                    }
-                    if (store && count < rcap) {
-                        rec_off[count] = off;
-                        rec_type[count] = mtype;
-                    }
-                    count++;
-                    if (mtype == FMT_TYPE) {
-                        uint8_t defined = buf[off + FMT_TYPE_AT];
-                        if (defined != FMT_TYPE) {
-                            lengths[defined] = format_length(buf, off, char_sizes);
-                        }
-                    }
-                    off = next;
-                    continue;
-                }
-            }
-        }
-        if (!skipping) {
-            skipping = 1;
-            span_start = off;
-        }
-        off++;
-    }
-    if (end_state == END_CLEAN && (skipping || off < n)) {
-        /* ran out of bytes while skipping, or 1-2 bytes (no full header) remain: a span to the end */
-        if (!skipping) {
-            span_start = off;
-        }
-        skipping = 1;
-        off = n;
-    }
-    if (skipping) {
-        if (store && nskip < scap) {
-            skip_start[nskip] = span_start;
-            skip_end[nskip] = off;
-        }
-        nskip++;
-    }
-    Py_END_ALLOW_THREADS
+    job.lengths[FMT_TYPE] = FMT_LENGTH;
+    int rc = fl_guarded(walk_body, &job);
     fl_release(v, 7);
-    return Py_BuildValue("nnin", count, nskip, end_state, off);
+    if (rc < 0) {
+        return NULL;
+    }
+    return Py_BuildValue("nnin", job.count, job.nskip, job.end_state, job.off);
 }
 
 /* ------------------------------------------------------------------ _copy_records */
+typedef struct {
+    const uint8_t *buf;
+    const int64_t *rec_off, *src, *len;
+    const int32_t *rec_group;
+    int64_t *pos;
+    uint8_t *out;
+    Py_ssize_t n, records, groups, nout;
+    int bad;
+} copy_job;
+
+static void
+copy_body(void *arg)
+{
+    copy_job *job = arg;
+    int64_t *pos = job->pos;
+    for (Py_ssize_t i = 0; i < job->records; i++) {
+        int32_t g = job->rec_group[i];
+        if (g < 0) {
+            continue;
+        }
+        if (g >= job->groups) {
+            job->bad = 1;
+            return;
+        }
+        int64_t size = job->len[g], from = job->rec_off[i] + 3 + job->src[g], to = pos[g];
+        if (size < 0 || from < 0 || from + size > job->n || to < 0 || to + size > job->nout) {
+            job->bad = 1;
+            return;
+        }
+        memcpy(job->out + to, job->buf + from, (size_t)size);
+        pos[g] = to + size;
+    }
+}
+
 static PyObject *
 copy_records(PyObject *self, PyObject *args)
 {
@@ -216,49 +389,204 @@ copy_records(PyObject *self, PyObject *args)
     if (fl_borrow(spec, 7, v) < 0) {
         return NULL;
     }
-    Py_ssize_t n = fl_len(&v[0]), records = fl_len(&v[1]), groups = fl_len(&v[3]), nout = fl_len(&v[6]);
-    if (fl_len(&v[2]) != records || fl_len(&v[4]) != groups || fl_len(&v[5]) != groups) {
+    copy_job job = {v[0].buf, v[1].buf, v[3].buf, v[4].buf, v[2].buf, NULL, v[6].buf,
+                    fl_len(&v[0]), fl_len(&v[1]), fl_len(&v[3]), fl_len(&v[6]), 0};
+    if (fl_len(&v[2]) != job.records || fl_len(&v[4]) != job.groups || fl_len(&v[5]) != job.groups) {
         fl_release(v, 7);
         PyErr_SetString(PyExc_ValueError, "_copy_records: inconsistent sizes");
         return NULL;
     }
-    int64_t *pos = malloc((groups > 0 ? (size_t)groups : 1) * sizeof(int64_t));
-    if (pos == NULL) {
+    job.pos = malloc((job.groups > 0 ? (size_t)job.groups : 1) * sizeof(int64_t));
+    if (job.pos == NULL) {
         fl_release(v, 7);
         return PyErr_NoMemory();
     }
-    const uint8_t *buf = v[0].buf;
-    const int64_t *rec_off = v[1].buf, *src = v[3].buf, *len = v[4].buf, *base = v[5].buf;
-    const int32_t *rec_group = v[2].buf;
-    uint8_t *out = v[6].buf;
-    memcpy(pos, base, (size_t)groups * sizeof(int64_t));
-    int bad = 0;
-    Py_BEGIN_ALLOW_THREADS
+    memcpy(job.pos, v[5].buf, (size_t)job.groups * sizeof(int64_t));
+    int rc = fl_guarded(copy_body, &job);
+    free(job.pos);
+    fl_release(v, 7);
+    if (rc < 0) {
+        return NULL;
+    }
+    if (job.bad) {
+        PyErr_SetString(PyExc_ValueError, "_copy_records: a record or row outside its buffer");
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
+/* ------------------------------------------------------------------ take */
+typedef struct {
+    const uint8_t *buf;
+    const int64_t *offsets;
+    uint8_t *out;
+    Py_ssize_t count, width;
+} take_job;
+
+static void
+take_body(void *arg)
+{
+    take_job *job = arg;
+    for (Py_ssize_t i = 0; i < job->count; i++) {
+        memcpy(job->out + i * job->width, job->buf + job->offsets[i], (size_t)job->width);
+    }
+}
+
+static PyObject *
+take(PyObject *self, PyObject *args)
+{
+    PyObject *o_buf, *o_offsets, *o_out;
+    Py_ssize_t width;
+    if (!PyArg_ParseTuple(args, "OOnO", &o_buf, &o_offsets, &width, &o_out)) {
+        return NULL;
+    }
+    Py_buffer v[3];
+    fl_arg spec[] = {{o_buf, K_U8, 1, 0, "buf"}, {o_offsets, K_I64, 8, 0, "offsets"}, {o_out, K_U8, 1, 1, "out"}};
+    if (fl_borrow(spec, 3, v) < 0) {
+        return NULL;
+    }
+    take_job job = {v[0].buf, v[1].buf, v[2].buf, fl_len(&v[1]), width};
+    Py_ssize_t n = fl_len(&v[0]);
+    int bad = width < 0 || fl_len(&v[2]) != job.count * width;
+    for (Py_ssize_t i = 0; i < job.count && !bad; i++) {
+        bad = job.offsets[i] < 0 || job.offsets[i] > n - width;
+    }
+    if (bad) {
+        fl_release(v, 3);
+        PyErr_SetString(PyExc_ValueError, "take: a range outside the buffer, or an output of the wrong size");
+        return NULL;
+    }
+    int rc = fl_guarded(take_body, &job);
+    fl_release(v, 3);
+    if (rc < 0) {
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
+/* ------------------------------------------------------------------ timed_times, timed_records */
+/* Check that every row rec_group / time_base give stays inside ntimes: 0 ok, -1 with an exception. */
+static int
+check_rows(const int32_t *rec_group, Py_ssize_t records, const int64_t *time_base, int64_t *row, Py_ssize_t groups,
+           Py_ssize_t ntimes, const char *what)
+{
+    memcpy(row, time_base, (size_t)groups * sizeof(int64_t));
     for (Py_ssize_t i = 0; i < records; i++) {
         int32_t g = rec_group[i];
         if (g < 0) {
             continue;
         }
-        if (g >= groups) {
-            bad = 1;
-            break;
+        if (g >= groups || row[g] < 0 || row[g] >= ntimes) {
+            PyErr_Format(PyExc_ValueError, "%s: a record's row outside times", what);
+            return -1;
         }
-        int64_t size = len[g], from = rec_off[i] + 3 + src[g], to = pos[g];
-        if (size < 0 || from < 0 || from + size > n || to < 0 || to + size > nout) {
-            bad = 1;
-            break;
-        }
-        memcpy(out + to, buf + from, (size_t)size);
-        pos[g] = to + size;
+        row[g]++;
     }
-    Py_END_ALLOW_THREADS
-    free(pos);
-    fl_release(v, 7);
-    if (bad) {
-        PyErr_SetString(PyExc_ValueError, "_copy_records: a record or row outside its buffer");
+    memcpy(row, time_base, (size_t)groups * sizeof(int64_t));
+    return 0;
+}
+
+static PyObject *
+timed_times(PyObject *self, PyObject *args)
+{
+    PyObject *o_group, *o_has, *o_base, *o_times, *o_out;
+    if (!PyArg_ParseTuple(args, "OOOOO", &o_group, &o_has, &o_base, &o_times, &o_out)) {
         return NULL;
     }
-    Py_RETURN_NONE;
+    Py_buffer v[5];
+    fl_arg spec[] = {
+        {o_group, K_I32, 4, 0, "rec_group"}, {o_has, K_BOOL, 1, 0, "has_time"}, {o_base, K_I64, 8, 0, "time_base"},
+        {o_times, K_F64, 8, 0, "times"}, {o_out, K_F64, 8, 1, "out"},
+    };
+    if (fl_borrow(spec, 5, v) < 0) {
+        return NULL;
+    }
+    const int32_t *rec_group = v[0].buf;
+    const uint8_t *has_time = v[1].buf;
+    const double *times = v[3].buf;
+    double *out = v[4].buf;
+    Py_ssize_t records = fl_len(&v[0]), groups = fl_len(&v[1]), cap = fl_len(&v[4]), k = 0;
+    int64_t *row = malloc((groups > 0 ? (size_t)groups : 1) * sizeof(int64_t));
+    if (row == NULL || fl_len(&v[2]) != groups) {
+        free(row);
+        fl_release(v, 5);
+        return row == NULL ? PyErr_NoMemory() : (PyErr_SetString(PyExc_ValueError, "timed_times: sizes"), NULL);
+    }
+    if (check_rows(rec_group, records, v[2].buf, row, groups, fl_len(&v[3]), "timed_times") < 0) {
+        free(row);
+        fl_release(v, 5);
+        return NULL;
+    }
+    for (Py_ssize_t i = 0; i < records; i++) {
+        int32_t g = rec_group[i];
+        if (g < 0) {
+            continue;
+        }
+        if (has_time[g]) {
+            if (k < cap) {
+                out[k] = times[row[g]];
+            }
+            k++;
+        }
+        row[g]++;
+    }
+    free(row);
+    fl_release(v, 5);
+    return PyLong_FromSsize_t(k);
+}
+
+static PyObject *
+timed_records(PyObject *self, PyObject *args)
+{
+    PyObject *o_group, *o_has, *o_base, *o_pos, *o_rec, *o_slot;
+    if (!PyArg_ParseTuple(args, "OOOOOO", &o_group, &o_has, &o_base, &o_pos, &o_rec, &o_slot)) {
+        return NULL;
+    }
+    Py_buffer v[6];
+    fl_arg spec[] = {
+        {o_group, K_I32, 4, 0, "rec_group"}, {o_has, K_BOOL, 1, 0, "has_time"}, {o_base, K_I64, 8, 0, "time_base"},
+        {o_pos, K_I64, 8, 0, "positions"}, {o_rec, K_I64, 8, 1, "rec"}, {o_slot, K_I64, 8, 1, "slot"},
+    };
+    if (fl_borrow(spec, 6, v) < 0) {
+        return NULL;
+    }
+    const int32_t *rec_group = v[0].buf;
+    const uint8_t *has_time = v[1].buf;
+    const int64_t *positions = v[3].buf;
+    int64_t *rec = v[4].buf, *slot = v[5].buf;
+    Py_ssize_t records = fl_len(&v[0]), groups = fl_len(&v[1]), npos = fl_len(&v[3]), k = 0, p = 0;
+    if (fl_len(&v[2]) != groups || fl_len(&v[4]) != npos || fl_len(&v[5]) != npos) {
+        fl_release(v, 6);
+        PyErr_SetString(PyExc_ValueError, "timed_records: sizes");
+        return NULL;
+    }
+    int64_t *row = malloc((groups > 0 ? (size_t)groups : 1) * sizeof(int64_t));
+    if (row == NULL) {
+        fl_release(v, 6);
+        return PyErr_NoMemory();
+    }
+    memcpy(row, v[2].buf, (size_t)groups * sizeof(int64_t));
+    for (Py_ssize_t i = 0; i < records && p < npos; i++) {
+        int32_t g = rec_group[i];
+        if (g < 0) {
+            continue;
+        }
+        if (g >= groups) {
+            break;
+        }
+        if (has_time[g]) {
+            if (k == positions[p]) {
+                rec[p] = i;
+                slot[p] = row[g];
+                p++;
+            }
+            k++;
+        }
+        row[g]++;
+    }
+    free(row);
+    fl_release(v, 6);
+    return PyLong_FromSsize_t(p);
 }
 
 /* ------------------------------------------------------------------ inherit_time */
@@ -491,6 +819,11 @@ static PyMethodDef methods[] = {
      "-> (records, spans, end_state, end_offset)"},
     {"copy_records", copy_records, METH_VARARGS,
      "copy_records(buf, rec_off, rec_group, group_src, group_len, group_base, out)"},
+    {"take", take, METH_VARARGS, "take(buf, offsets, width, out): out[i*width:(i+1)*width] = buf[offsets[i]:][:width]"},
+    {"timed_times", timed_times, METH_VARARGS,
+     "timed_times(rec_group, has_time, time_base, times, out) -> timed records (out filled up to its size)"},
+    {"timed_records", timed_records, METH_VARARGS,
+     "timed_records(rec_group, has_time, time_base, positions, rec, slot) -> positions found"},
     {"inherit_time", inherit_time, METH_VARARGS, "inherit_time(rec_group, has_time, time_base, times) -> bool"},
     {"distinct_rows", distinct_rows, METH_VARARGS, "distinct_rows(rows, codes, firsts) -> distinct values"},
     {"order_by_type", order_by_type, METH_VARARGS, "order_by_type(rec_type, order, counts)"},
@@ -504,5 +837,16 @@ static struct PyModuleDef module = {
 PyMODINIT_FUNC
 PyInit__dfwalk(void)
 {
-    return PyModule_Create(&module);
+    PyObject *m = PyModule_Create(&module);
+    if (m == NULL) {
+        return NULL;
+    }
+    BytesVanished = PyErr_NewExceptionWithDoc("flightlog.formats._dfwalk.BytesVanished",
+                                              "The buffer's memory-mapped bytes vanished while a kernel read them "
+                                              "(the file was truncated).", PyExc_OSError, NULL);
+    if (BytesVanished == NULL || PyModule_AddObjectRef(m, "BytesVanished", BytesVanished) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
 }

@@ -1,8 +1,7 @@
 /* Compiled kernels of the text DataFlash reader: flightlog.formats._textscan.
  *
- * The same four kernels, with the same arguments and results, as the numba fallback in
- * text_kernels_numba.py (whose docstrings are the specification); flightlog.formats.text_kernels
- * allocates the arrays and calls whichever is available. Numbers are converted only where the
+ * flightlog.formats.text_kernels wraps these kernels (its docstrings are the specification) and
+ * allocates the arrays. Numbers are converted only where the
  * result is provably the double (or integer) Python's float() / int() gives:
  *
  *  - a float field [+-]digits[.digits][(e|E)[+-]digits] when its digits form an integer
@@ -252,7 +251,7 @@ is_digit(uint8_t c)
 }
 
 /* The value of the float field buf[pos:stop]; *exact 0 when Python must convert it.
- * Same result as text_kernels_numba._one_float, in separate loops for the leading zeros, the
+ * In separate loops for the leading zeros, the
  * whole digits and the fraction digits (the one-loop form tests more per byte). */
 static inline double
 one_float(const uint8_t *buf, int64_t pos, int64_t stop, int *exact)

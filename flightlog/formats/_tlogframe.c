@@ -1,8 +1,7 @@
 /* Compiled kernels of the MAVLink telemetry-log reader: flightlog.formats._tlogframe.
  *
  * frame()  walks the entries (8-byte big-endian receive stamp + one MAVLink v1/v2 packet), checks
- *          each packet's x25 CRC with its crc_extra and resynchronises after damage exactly as
- *          tlog_numba._frame does (its docstring is the specification);
+ *          each packet's x25 CRC with its crc_extra and resynchronises after damage ;
  * fields() reads the header fields of the entries found;
  * order_by_id() groups the entries by message id (stable counting sort);
  * gather() copies the payloads of each wanted message id into its own zero-padded row-major run

@@ -24,8 +24,8 @@ from flightlog.formats.df_decode import Columns, RecordPlan, columns_from_rows, 
 from flightlog.formats.df_issues import span_issue, truncated_issue
 from flightlog.formats.df_meta import FMT_DEFINITION, Definition
 from flightlog.formats.df_walk import (
-    CHAR_SIZES,
     Walk,
+    byte_range,
     copy_records,
     inherit_time,
     order_by_type,
@@ -95,7 +95,7 @@ def parse_dataflash(buffer, *, messages: set[str] | None = None, name: str = "<b
     issues.extend(spans)
     issues.extend(_suspect_issues(buf, rec_off, rec_type, segments, spans))
     if walk.truncated:
-        type_id = int(buf[walk.end_offset + 2])
+        type_id = byte_range(buf, walk.end_offset + 2, walk.end_offset + 3)[0]
         d = _definition_at(segments, type_id, walk.end_offset)
         issues.append(truncated_issue(walk.end_offset, type_id, d.name, d.length, len(buf) - walk.end_offset))
     groups, type_counts = _group_records(rec_off, rec_type, segments)
@@ -127,7 +127,7 @@ def _walk_log(buf: np.ndarray) -> tuple[Walk, dict[int, list[_Segment]]]:
     # by an FMT met earlier on the walk, and pymavlink's pre-scanned formats (which matter only
     # for records met *before* their type's FMT) cannot change the result.
     segments: dict[int, list[_Segment]] = {}
-    walk = walk_records(buf, np.zeros(256, dtype=np.int64), CHAR_SIZES, True)
+    walk = walk_records(buf, np.zeros(256, dtype=np.int64), True)
     if len(walk.skip_start):
         segments = _initial_segments(buf)
         initial_lengths = np.zeros(256, dtype=np.int64)
@@ -135,7 +135,7 @@ def _walk_log(buf: np.ndarray) -> tuple[Walk, dict[int, list[_Segment]]]:
             d = segs[0].definition
             if d is not None and d.usable:
                 initial_lengths[type_id] = d.length
-        walk = walk_records(buf, initial_lengths, CHAR_SIZES, True)
+        walk = walk_records(buf, initial_lengths, True)
     return walk, segments
 
 
@@ -205,7 +205,7 @@ def _span_issues(buf, skip_start, skip_end, segments) -> list[ParseIssue]:
     for s, e in zip(skip_start.tolist(), skip_end.tolist()):
         known = None
         if e - s >= 3:
-            d = _definition_at(segments, int(buf[s + 2]), s)
+            d = _definition_at(segments, byte_range(buf, s + 2, s + 3)[0], s)
             known = d is not None and d.usable
         out.append(span_issue(buf, s, e, known))
     return out
@@ -231,8 +231,8 @@ def _suspect_issues(buf, rec_off, rec_type, segments, spans: list[ParseIssue]) -
             out.append(ParseIssue(ISSUE_SUSPECT, off, 0, f"{len(damaged) - MAX_SUSPECT_ISSUES} more record(s) "
                                                          f"end where damage begins"))
             break
-        record = buf[off:off + d.length]
-        zeros = d.length - len(bytes(record).rstrip(b"\x00"))
+        record = byte_range(buf, off, off + d.length)
+        zeros = d.length - len(record.rstrip(b"\x00"))
         tail = (f"; its last {zeros} byte(s) are zero like the damage" if issue.kind == ISSUE_ZERO_BLOCK and zeros
                 else "")
         out.append(ParseIssue(ISSUE_SUSPECT, off, 0,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from flightlog.formats.df_walk import byte_range
 from flightlog.formats.dfformat import HEAD1, HEAD2
 from flightlog.log import (
     ISSUE_CORRUPT,
@@ -27,7 +28,7 @@ def span_issue(buf: np.ndarray, start: int, end: int, known_at_start: bool | Non
     """
     n = len(buf)
     length = end - start
-    span = buf[start:end]
+    span = np.frombuffer(byte_range(buf, start, end), dtype=np.uint8)  # guarded: buf may be a map
     header = length >= 3 and span[0] == HEAD1 and span[1] == HEAD2
     if end == n and length < 3 and span[0] == HEAD1:
         return ParseIssue(ISSUE_TRUNCATED, start, length,

@@ -15,6 +15,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
+from flightlog.formats.df_walk import take
 from flightlog.formats.dfformat import FMT_COLUMNS, FMT_FORMAT, FMT_LENGTH, FMT_TYPE, STORAGE
 from flightlog.log import MessageFormat
 
@@ -62,7 +63,7 @@ class Definition:
 def definition_problem(type_id: int, length: int, fmt: str) -> str:
     """Why records with this FMT cannot be decoded ('' when they can).
 
-    Must agree with ``df_walk._format_length`` (which decides the same on raw bytes).
+    Must agree with the walk's ``format_length`` (``_dfwalk.c``) (which decides the same on raw bytes).
     """
     bad = sorted({c for c in fmt if c not in STORAGE})
     if bad:
@@ -89,8 +90,7 @@ def distinct_fmt_records(buf: np.ndarray, offsets: np.ndarray) -> tuple[list[Def
     """
     if len(offsets) == 0:
         return [], np.zeros(0, dtype=np.intp)
-    idx = offsets[:, None] + np.arange(3, FMT_LENGTH)[None, :]
-    payloads = np.ascontiguousarray(buf[idx])
+    payloads = take(buf, np.asarray(offsets, dtype=np.int64) + 3, FMT_LENGTH - 3)  # guarded: buf may be a map
     distinct, inverse = np.unique(payloads.view(f"V{FMT_LENGTH - 3}").ravel(), return_inverse=True)
     rows = distinct.view(np.uint8).reshape(len(distinct), FMT_LENGTH - 3).view(FMT_PAYLOAD).ravel()
     parsed: list[Definition] = []

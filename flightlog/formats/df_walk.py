@@ -1,4 +1,5 @@
-"""Compiled kernels over a DataFlash buffer (numba, ``cache=True``).
+"""Compiled kernels over a DataFlash buffer: the C extension ``flightlog.formats._dfwalk``
+(``flightlog/formats/_dfwalk.c``), wrapped here; these docstrings are its specification.
 
 Two walks, both following pymavlink 2.4.50:
 
@@ -18,6 +19,12 @@ its group's row-major run), :func:`timed_times` / :func:`timed_records` (the tim
 :func:`inherit_time` (time of records without a time column) and :func:`distinct_rows` (hash
 dedupe of fixed-width strings). All work on ``uint8`` arrays and
 never create a Python object per record.
+
+The buffer may be a memory map of the user's file: every kernel that reads it, and
+:func:`take` / :func:`byte_range` (the way other code reads its bytes), runs under a SIGBUS
+guard in C, so a file truncated while mapped makes the kernel raise :data:`BytesVanished` (the file
+opener turns it into :class:`~flightlog.errors.UnreadableLogError`) instead of killing the
+process. The arrays are allocated here with numpy; the C code only fills them.
 """
 
 from __future__ import annotations
@@ -25,147 +32,45 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from flightlog.jit import njit
 
-from flightlog.formats.dfformat import FMT_LENGTH, FMT_TYPE, HEAD1, HEAD2, STORAGE
+from flightlog.formats import _dfwalk as _native
+
+#: raised (an ``OSError``) by a kernel whose mapped buffer lost its pages (the file was cut)
+BytesVanished = _native.BytesVanished
+from flightlog.formats.dfformat import FMT_LENGTH, STORAGE
 
 #: byte value of a format character -> payload bytes it takes (0 = unsupported character)
 CHAR_SIZES = np.zeros(256, dtype=np.int64)
 for _char, _dtype in STORAGE.items():
     CHAR_SIZES[ord(_char)] = _dtype.itemsize
 
-# FMT payload layout (after the 3 header bytes): Type B, Length B, Name n(4), Format N(16), Columns Z(64)
-FMT_TYPE_AT = 3
-FMT_LENGTH_AT = 4
-FMT_FORMAT_AT = 3 + 1 + 1 + 4
-FMT_FORMAT_SIZE = 16
-
 #: walk end states (:attr:`Walk.end_state`)
 END_CLEAN = 0  # every byte consumed by records (or by skipped spans reaching the end)
 END_TRUNCATED = 1  # a header with a known type whose record does not fit: stopped there
 
 
-@njit(cache=True)
-def _format_length(buf, off, char_sizes):
-    """Record length that FMT record at ``off`` defines, or 0 when the definition is unusable.
-
-    Unusable: an unsupported format character, or a Length field that disagrees with the
-    format (pymavlink cannot unpack such records either).
-    """
-    declared = np.int64(buf[off + FMT_LENGTH_AT])
-    size = np.int64(0)
-    for k in range(FMT_FORMAT_SIZE):
-        ch = buf[off + FMT_FORMAT_AT + k]
-        if ch == 0:
-            break
-        s = char_sizes[ch]
-        if s == 0:
-            return np.int64(0)
-        size += s
-    if size + 3 != declared:
-        return np.int64(0)
-    return declared
-
-
-@njit(cache=True)
-def _prescan(buf, out, store):
-    n = buf.shape[0]
-    lengths = np.zeros(256, dtype=np.int64)
-    lengths[FMT_TYPE] = FMT_LENGTH
-    count = 0
-    i = 0
-    while i + 3 < n:
-        if buf[i] != HEAD1 or buf[i + 1] != HEAD2:
-            i += 1
-            continue
-        mtype = buf[i + 2]
-        if mtype == FMT_TYPE:
-            if i + FMT_LENGTH_AT >= n:
-                break
-            declared = buf[i + FMT_LENGTH_AT]
-            if declared < 3:
-                i += 1
-                continue
-            if buf[i + FMT_TYPE_AT] != FMT_TYPE:  # FMT keeps its 89 bytes (as in walk_records)
-                lengths[buf[i + FMT_TYPE_AT]] = declared
-        mlen = lengths[mtype]
-        if mlen == 0:
-            i += 1
-            continue
-        if mtype == FMT_TYPE:
-            if store:
-                out[count] = i
-            count += 1
-        i += mlen
-    return count
-
-
 def prescan_fmt_offsets(buf):
-    """Offsets of the FMT records pymavlink's indexer takes, in file order (int64 array)."""
-    out = np.empty(buf.shape[0] // FMT_LENGTH + 1, dtype=np.int64)  # FMT records cannot overlap
-    return out[: _prescan(buf, out, True)].copy()
+    """Offsets of the FMT records pymavlink's indexer takes, in file order (int64 array).
 
-
-@njit(cache=True)
-def _walk(buf, initial_lengths, char_sizes, validate_after_skip, store, rec_off, rec_type, skip_start, skip_end):
-    """One sequential walk; stores what fits in the given arrays when ``store``.
-
-    The output arrays are never reallocated inside the loop (that would make numba manage
-    references on every iteration). Returns (records, spans, end_state, end_offset) counted in
-    full even when the arrays were too small, so the caller can rerun with exact sizes.
+    The indexer walks from the start: at ``A3 95`` with a type whose length it knows (FMT: 89
+    bytes; a type whose FMT it met: the FMT's declared Length, unless below 3) it jumps the
+    record, else it moves one byte on; it stops at an FMT whose Length byte lies past the end.
     """
-    n = buf.shape[0]
-    lengths = initial_lengths.copy()
-    lengths[FMT_TYPE] = FMT_LENGTH
-    count = 0
-    nskip = 0
-    skipping = False
-    span_start = 0
-    end_state = END_CLEAN
-    off = 0
-    while n - off >= 3:
-        if buf[off] == HEAD1 and buf[off + 1] == HEAD2:
-            mtype = buf[off + 2]
-            mlen = lengths[mtype]
-            if mlen > 0:
-                if n - off < mlen:
-                    end_state = END_TRUNCATED
-                    break
-                nxt = off + mlen
-                if not (skipping and validate_after_skip and n - nxt >= 2
-                        and (buf[nxt] != HEAD1 or buf[nxt + 1] != HEAD2)):
-                    if skipping:
-                        if store and nskip < skip_start.shape[0]:
-                            skip_start[nskip] = span_start
-                            skip_end[nskip] = off
-                        nskip += 1
-                        skipping = False
-                    if store and count < rec_off.shape[0]:
-                        rec_off[count] = off
-                        rec_type[count] = mtype
-                    count += 1
-                    if mtype == FMT_TYPE:
-                        defined = buf[off + FMT_TYPE_AT]
-                        if defined != FMT_TYPE:
-                            lengths[defined] = _format_length(buf, off, char_sizes)
-                    off = nxt
-                    continue
-        if not skipping:
-            skipping = True
-            span_start = off
-        off += 1
-    if end_state == END_CLEAN and (skipping or off < n):
-        # ran out of bytes while skipping, or 1-2 bytes (no full header) remain: a span to the end
-        if not skipping:
-            span_start = off
-        skipping = True
-        off = n
-    if skipping:
-        if store and nskip < skip_start.shape[0]:
-            skip_start[nskip] = span_start
-            skip_end[nskip] = off
-        nskip += 1
-    return count, nskip, end_state, off
+    out = np.empty(buf.shape[0] // FMT_LENGTH + 1, dtype=np.int64)  # FMT records cannot overlap
+    return out[: _native.prescan(buf, out, True)].copy()
+
+
+def _walk(buf, initial_lengths, validate_after_skip, rec_off, rec_type, skip_start, skip_end):
+    """One sequential walk (C), storing what fits in the given arrays.
+
+    Returns (records, spans, end_state, end_offset) counted in full even when the arrays were
+    too small, so the caller can rerun with exact sizes. A record length comes from the table
+    (``initial_lengths``, FMT always 89); an FMT record met redefines its type's length to what
+    its format characters add up to (:data:`CHAR_SIZES`) plus 3, or 0 (unusable) when a
+    character is unsupported or the sum disagrees with its Length field.
+    """
+    return _native.walk(buf, np.ascontiguousarray(initial_lengths, dtype=np.int64), CHAR_SIZES,
+                        bool(validate_after_skip), True, rec_off, rec_type, skip_start, skip_end)
 
 
 @dataclass(frozen=True)
@@ -199,7 +104,7 @@ class Walk:
         return self.end_state == END_TRUNCATED
 
 
-def walk_records(buf, initial_lengths, char_sizes=CHAR_SIZES, validate_after_skip=True) -> Walk:
+def walk_records(buf, initial_lengths, validate_after_skip=True) -> Walk:
     """Sequential record walk.
 
     Parameters
@@ -208,8 +113,6 @@ def walk_records(buf, initial_lengths, char_sizes=CHAR_SIZES, validate_after_ski
         The whole log.
     initial_lengths : int64 array (256,)
         Record length per type id at the start (0 = unknown / unusable type).
-    char_sizes : int64 array (256,)
-        :data:`CHAR_SIZES`.
     validate_after_skip : bool
         Believe a header met after skipped bytes only when the next record starts with
         ``A3 95`` or the buffer ends there.
@@ -224,14 +127,14 @@ def walk_records(buf, initial_lengths, char_sizes=CHAR_SIZES, validate_after_ski
     rec_type = np.empty(n // 16 + 16, dtype=np.uint8)
     skip_start = np.empty(1024, dtype=np.int64)
     skip_end = np.empty(1024, dtype=np.int64)
-    count, nskip, end_state, end_offset = _walk(buf, initial_lengths, char_sizes, validate_after_skip, True,
+    count, nskip, end_state, end_offset = _walk(buf, initial_lengths, validate_after_skip,
                                                 rec_off, rec_type, skip_start, skip_end)
     if count > rec_off.shape[0] or nskip > skip_start.shape[0]:
         rec_off = np.empty(count, dtype=np.int64)
         rec_type = np.empty(count, dtype=np.uint8)
         skip_start = np.empty(nskip, dtype=np.int64)
         skip_end = np.empty(nskip, dtype=np.int64)
-        _walk(buf, initial_lengths, char_sizes, validate_after_skip, True, rec_off, rec_type, skip_start, skip_end)
+        _walk(buf, initial_lengths, validate_after_skip, rec_off, rec_type, skip_start, skip_end)
     return Walk(rec_off[:count].copy(), rec_type[:count].copy(), skip_start[:nskip].copy(),
                 skip_end[:nskip].copy(), int(end_state), int(end_offset))
 
@@ -247,31 +150,38 @@ def copy_records(buf, rec_off, rec_group, group_src, group_len, group_base, tota
     # allocated by numpy, not inside the kernel: numpy asks for huge pages on large buffers,
     # which spares thousands of page faults on a first read
     out = np.empty(total, dtype=np.uint8)
-    _copy_records(buf, rec_off, rec_group, group_src, group_len, group_base, out)
+    _native.copy_records(buf, rec_off, np.ascontiguousarray(rec_group, dtype=np.int32),
+                         np.ascontiguousarray(group_src, dtype=np.int64),
+                         np.ascontiguousarray(group_len, dtype=np.int64),
+                         np.ascontiguousarray(group_base, dtype=np.int64), out)
     return out
 
 
-@njit(cache=True)
-def _copy_records(buf, rec_off, rec_group, group_src, group_len, group_base, out):
-    """:func:`copy_records` into ``out``. Writes are one sequential stream per group. Unsigned
-    indices let LLVM vectorise the byte loop (about 5x faster than signed ones)."""
-    pos = group_base.copy()
-    one = np.uintp(1)
-    for i in range(rec_off.shape[0]):
-        g = np.intp(rec_group[i])
-        if g < 0:
-            continue
-        size = np.uintp(group_len[g])
-        src = np.uintp(rec_off[i] + 3 + group_src[g])
-        dst = np.uintp(pos[g])
-        j = np.uintp(0)
-        while j < size:
-            out[dst + j] = buf[src + j]
-            j += one
-        pos[g] = dst + size
+def take(buf, offsets, width: int) -> np.ndarray:
+    """``(len(offsets), width)`` uint8 copy of ``buf[off:off + width]`` for each offset.
+
+    The one way code outside the kernels reads bytes of a (possibly memory-mapped) log: the
+    copy runs under the kernels' SIGBUS guard.
+    """
+    offsets = np.ascontiguousarray(offsets, dtype=np.int64).reshape(-1)
+    out = np.empty((offsets.size, int(width)), dtype=np.uint8)
+    _native.take(buf, offsets, int(width), out.reshape(-1))
+    return out
 
 
-@njit(cache=True)
+def byte_range(buf, start: int, stop: int) -> bytes:
+    """``bytes(buf[start:stop])`` (clipped to the buffer), read under the SIGBUS guard."""
+    start, stop = max(0, int(start)), min(int(buf.shape[0]), int(stop))
+    if stop <= start:
+        return b""
+    return take(buf, [start], stop - start).tobytes()
+
+
+def _groups(rec_group, has_time, time_base):
+    return (np.ascontiguousarray(rec_group, dtype=np.int32), np.ascontiguousarray(has_time, dtype=np.bool_),
+            np.ascontiguousarray(time_base, dtype=np.int64))
+
+
 def inherit_time(rec_group, has_time, time_base, times):
     """Give the records of groups without a time column the time of the records before them.
 
@@ -280,145 +190,48 @@ def inherit_time(rec_group, has_time, time_base, times):
     set here to the last non-NaN time of an earlier record, or, for records before the first
     one, to that first time. Returns whether any record has a non-NaN time.
     """
-    row = time_base.copy()
-    last = np.nan
-    first = -1
-    for i in range(rec_group.shape[0]):
-        g = np.intp(rec_group[i])
-        if g < 0:
-            continue
-        if has_time[g]:
-            t = times[row[g]]
-            if not np.isnan(t):
-                if first < 0:
-                    first = i
-                last = t
-        else:
-            times[row[g]] = last
-        row[g] += 1
-    if first > 0:  # the records before the first time: NaN so far, now that first time
-        v = np.nan
-        row[:] = time_base
-        for i in range(first + 1):
-            g = np.intp(rec_group[i])
-            if g < 0:
-                continue
-            if i == first:
-                v = times[row[g]]
-            row[g] += 1
-        row[:] = time_base
-        for i in range(first):
-            g = np.intp(rec_group[i])
-            if g < 0:
-                continue
-            if not has_time[g]:
-                times[row[g]] = v
-            row[g] += 1
-    return first >= 0
+    return _native.inherit_time(*_groups(rec_group, has_time, time_base), times)
 
 
-@njit(cache=True)
 def timed_times(rec_group, has_time, time_base, times, count):
     """The own times of the records that carry one, in file order (``count`` of them), from
     ``times`` laid out as in :func:`inherit_time`."""
-    row = time_base.copy()
-    out = np.empty(count, dtype=np.float64)
-    k = 0
-    for i in range(rec_group.shape[0]):
-        g = np.intp(rec_group[i])
-        if g < 0:
-            continue
-        if has_time[g]:
-            out[k] = times[row[g]]
-            k += 1
-        row[g] += 1
+    out = np.empty(int(count), dtype=np.float64)
+    found = _native.timed_times(*_groups(rec_group, has_time, time_base), times, out)
+    if found != out.size:
+        raise ValueError(f"timed_times: {found} timed records, {out.size} expected")
     return out
 
 
-@njit(cache=True)
 def timed_records(rec_group, has_time, time_base, positions):
     """For positions (ascending) in the sequence of :func:`timed_times`: each record's index in
     the walk and the slot of its time in ``times``."""
-    row = time_base.copy()
-    rec = np.empty(positions.shape[0], dtype=np.int64)
-    slot = np.empty(positions.shape[0], dtype=np.int64)
-    k = 0
-    p = 0
-    for i in range(rec_group.shape[0]):
-        if p == positions.shape[0]:
-            break
-        g = np.intp(rec_group[i])
-        if g < 0:
-            continue
-        if has_time[g]:
-            if k == positions[p]:
-                rec[p] = i
-                slot[p] = row[g]
-                p += 1
-            k += 1
-        row[g] += 1
+    positions = np.ascontiguousarray(positions, dtype=np.int64)
+    rec = np.empty(positions.size, dtype=np.int64)
+    slot = np.empty(positions.size, dtype=np.int64)
+    found = _native.timed_records(*_groups(rec_group, has_time, time_base), positions, rec, slot)
+    if found != positions.size:
+        raise ValueError(f"timed_records: {found} of {positions.size} positions found")
     return rec, slot
 
 
-@njit(cache=True)
 def distinct_rows(rows):
     """Dedupe the rows of a 2-D uint8 array (fixed-width byte strings) with a hash table.
 
     Returns ``codes`` (int32, one per row: which distinct value) and ``firsts`` (int64: the row
-    where each distinct value first occurs, in order of first occurrence).
+    where each distinct value first occurs, in order of first occurrence). ``rows`` may be a
+    strided view (a column of a row-major run).
     """
-    n, width = rows.shape
-    slots = 16
-    while slots < 2 * n:
-        slots *= 2
-    mask = slots - 1
-    table = np.full(slots, -1, dtype=np.int64)  # slot -> index into firsts
+    n = rows.shape[0]
     codes = np.empty(n, dtype=np.int32)
     firsts = np.empty(n, dtype=np.int64)
-    count = 0
-    for i in range(n):
-        h = np.uint64(14695981039346656037)
-        for j in range(width):
-            h = (h ^ np.uint64(rows[i, j])) * np.uint64(1099511628211)
-        slot = np.intp(h & np.uint64(mask))
-        while True:
-            k = table[slot]
-            if k < 0:
-                table[slot] = count
-                firsts[count] = i
-                codes[i] = count
-                count += 1
-                break
-            r = firsts[k]
-            same = True
-            for j in range(width):
-                if rows[r, j] != rows[i, j]:
-                    same = False
-                    break
-            if same:
-                codes[i] = k
-                break
-            slot = (slot + 1) & mask
+    count = _native.distinct_rows(rows, codes, firsts)
     return codes, firsts[:count].copy()
 
 
 def order_by_type(rec_type):
     """Stable counting sort of record indices by type id: (order, counts per type id)."""
     order = np.empty(rec_type.shape[0], dtype=np.int64)  # numpy's allocation: see copy_records
-    return order, _order_by_type(rec_type, order)
-
-
-@njit(cache=True)
-def _order_by_type(rec_type, order):
-    counts = np.zeros(256, dtype=np.int64)
-    for i in range(rec_type.shape[0]):
-        counts[rec_type[i]] += 1
-    pos = np.zeros(256, dtype=np.int64)
-    for t in range(1, 256):
-        pos[t] = pos[t - 1] + counts[t - 1]
-    for i in range(rec_type.shape[0]):
-        t = rec_type[i]
-        order[pos[t]] = i
-        pos[t] += 1
-    return counts
-
+    counts = np.empty(256, dtype=np.int64)
+    _native.order_by_type(rec_type, order, counts)
+    return order, counts

@@ -9,6 +9,7 @@ import os
 from typing import Callable
 
 from flightlog.fileio import LogFile
+from flightlog.formats.df_walk import BytesVanished
 from flightlog.log import ISSUE_BLANK_TAIL, ISSUE_NOTE, ParsedLog, ParseIssue
 
 _log = logging.getLogger(__name__)
@@ -35,6 +36,8 @@ def read_parsed(path: str | os.PathLike, parse: Callable[..., ParsedLog], *, map
         buffer = f.buffer() if mapped else f.read_bytes()
         try:
             parsed = parse(buffer, str(f.path))
+        except BytesVanished as exc:  # the mapped file was cut under the reader's kernels
+            raise f.changed_now() from exc
         finally:
             if not f.release(buffer):
                 # a view of the map is still referenced (e.g. by a traceback being raised);

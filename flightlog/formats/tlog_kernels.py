@@ -1,14 +1,14 @@
-"""Kernels of the tlog reader: the compiled C extension when it was built, else numba and numpy.
+"""Kernels of the tlog reader: the C extension ``flightlog.formats._tlogframe``.
 
-* :func:`frame` walks the entries, checks every packet's x25 CRC and resynchronises after
-  damage (the numba fallback ``tlog_kernels_numba._frame`` documents the rules);
+* :func:`frame` walks the entries (8-byte big-endian receive stamp, then a MAVLink 1 or 2
+  packet), checks every packet's x25 CRC (with the message's CRC extra) and resynchronises
+  after damage (``_tlogframe.c`` documents the rules);
 * :func:`entry_fields` reads the header of every entry found;
 * :func:`group_payloads` groups the entries by message id and copies each id's payloads into
   one zero-padded row-major run (MAVLink 2 truncates trailing zero bytes).
 
 The C code (``flightlog/formats/_tlogframe.c``) is built at install time; it costs a shared
-library load where numba costs its import and the loading of its cached machine code. Without
-a compiler the same results come from numba (the walk) and numpy (the rest).
+library load where numba cost its import and the loading of its cached machine code.
 """
 
 from __future__ import annotations
@@ -17,19 +17,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-try:
-    from flightlog.formats import _tlogframe as _native
-except ImportError:  # pragma: no cover - an install without a C compiler
-    _native = None
+from flightlog.formats import _tlogframe as _native
 
 
 def frame(data: np.ndarray, crc_extra: np.ndarray, min_us: int, max_us: int, window_us: int):
     """Walk a tlog: (entry starts, statuses (0 good, 1 unknown id), damage span starts, lengths,
     kinds (0 corrupt, 1 bad packet, 2 truncated))."""
-    if _native is None:
-        from flightlog.formats.tlog_kernels_numba import _frame
-
-        return _frame(data, crc_extra, min_us, max_us, window_us)
     cap = data.shape[0] // 16 + 2  # an entry takes >= 16 bytes; each span precedes an entry or the end
     starts = np.empty(cap, dtype=np.int64)
     status = np.empty(cap, dtype=np.int8)
@@ -58,30 +51,13 @@ class EntryFields(NamedTuple):
 def entry_fields(data: np.ndarray, starts: np.ndarray) -> EntryFields:
     """The header fields of the entries starting at ``starts`` (as :func:`frame` found them)."""
     n = starts.size
-    if _native is not None:
-        version2 = np.empty(n, dtype=np.bool_)
-        length = np.empty(n, dtype=np.int64)
-        sysid = np.empty(n, dtype=np.uint8)
-        compid = np.empty(n, dtype=np.uint8)
-        msgid = np.empty(n, dtype=np.int64)
-        stamp = np.empty(n, dtype=np.uint64)
-        _native.fields(data, np.ascontiguousarray(starts, dtype=np.int64), version2, length, sysid, compid, msgid,
-                       stamp)
-    else:
-        last = data.size - 1
-        pkt = starts + 8
-        version2 = data[pkt] == 0xFD if n else np.zeros(0, dtype=bool)
-        length = data[pkt + 1].astype(np.int64) if n else np.zeros(0, dtype=np.int64)
-        sysid = np.where(version2, data[np.minimum(pkt + 5, last)], data[np.minimum(pkt + 3, last)]).astype(np.uint8)
-        compid = np.where(version2, data[np.minimum(pkt + 6, last)], data[np.minimum(pkt + 4, last)]).astype(np.uint8)
-        msgid = np.where(
-            version2,
-            data[np.minimum(pkt + 7, last)].astype(np.int64)
-            | (data[np.minimum(pkt + 8, last)].astype(np.int64) << 8)
-            | (data[np.minimum(pkt + 9, last)].astype(np.int64) << 16),
-            data[np.minimum(pkt + 5, last)].astype(np.int64),
-        )
-        stamp = _rows(data, starts, np.full(n, 8), 8).view(">u8").ravel().astype(np.uint64)
+    version2 = np.empty(n, dtype=np.bool_)
+    length = np.empty(n, dtype=np.int64)
+    sysid = np.empty(n, dtype=np.uint8)
+    compid = np.empty(n, dtype=np.uint8)
+    msgid = np.empty(n, dtype=np.int64)
+    stamp = np.empty(n, dtype=np.uint64)
+    _native.fields(data, np.ascontiguousarray(starts, dtype=np.int64), version2, length, sysid, compid, msgid, stamp)
     payload = starts + 8 + np.where(version2, 10, 6)
     return EntryFields(version2, length, sysid, compid, msgid, payload, stamp)
 
@@ -102,11 +78,6 @@ def _rows(data: np.ndarray, offsets: np.ndarray, lengths: np.ndarray, size: int)
 def ids_present(msgid: np.ndarray, keep: np.ndarray, top: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Entries with ``keep`` grouped by message id (ids below ``top``): (order: entry indices, id
     after id, each in file order; the ids present, ascending; how many entries each has)."""
-    if _native is None:
-        kept = np.flatnonzero(keep)
-        order = kept[np.argsort(msgid[kept], kind="stable")]
-        ids, counts = np.unique(msgid[order], return_counts=True)
-        return order, ids, counts
     order = np.empty(msgid.size, dtype=np.int64)
     counts = np.empty(top, dtype=np.int64)
     kept = _native.order_by_id(np.ascontiguousarray(msgid, dtype=np.int64), np.ascontiguousarray(keep, dtype=np.bool_),
@@ -120,8 +91,6 @@ def group_payloads(data: np.ndarray, fields: EntryFields, order: np.ndarray, gro
     """Per group ``(msgid, first, count, size)`` (its entries are ``order[first:first + count]``,
     as :func:`ids_present` ordered them), the ``(count, size)`` uint8 matrix of their payloads,
     zero-padded; views of one buffer filled in one pass over the entries in file order."""
-    if _native is None:
-        return [_rows(data, fields.payload[order[a:a + c]], fields.length[order[a:a + c]], w) for _, a, c, w in groups]
     count = np.array([c for _, _, c, _ in groups], dtype=np.int64)
     size = np.array([w for _, _, _, w in groups], dtype=np.int64)
     base = np.concatenate(([0], np.cumsum(count * size))).astype(np.int64)
