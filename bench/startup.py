@@ -19,7 +19,10 @@ Usage::
     python bench/startup.py --cases info --log ../shared/real_logs/phoenix__mission1_2018-09-17_16-44-06.tlog
 
 The flightlog command is the installed console script next to this Python (``bin/flightlog``),
-else ``python -m flightlog``.
+else ``python -m flightlog``. Before timing, flightlog's modules are compiled to bytecode, as
+``pip install`` does for an installed package (pymavlink's already are): without it a machine
+that sets ``PYTHONDONTWRITEBYTECODE`` (this one does) recompiles every module in every process,
+which no installed copy does. ``--source`` skips that step.
 """
 
 from __future__ import annotations
@@ -101,6 +104,20 @@ def log_kind(path: Path) -> str:
                           capture_output=True, text=True).stdout.strip()
 
 
+PRECOMPILE = """
+import compileall, importlib.util
+for name in ("flightlog", "flightlog.evaluation", "flightlog.replay"):
+    spec = importlib.util.find_spec(name)
+    for location in (spec.submodule_search_locations or []) if spec is not None else []:
+        compileall.compile_dir(location, quiet=1)
+"""
+
+
+def precompile() -> None:
+    """flightlog's modules to bytecode (``__pycache__``), as an install does."""
+    subprocess.run([sys.executable, "-c", PRECOMPILE], cwd=str(REPO), check=True)
+
+
 def pymavlink_command(path: Path, kind: str) -> list[str]:
     code = {"dataflash": PYMAVLINK_DATAFLASH, "text": PYMAVLINK_TEXT, "tlog": PYMAVLINK_TLOG}[kind]
     return [sys.executable, "-c", code, str(path)]
@@ -161,16 +178,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=9, help="paired rounds per command (default 9)")
     ap.add_argument("--cases", default="help,info,metrics,report",
                     help="comma-separated: help, info, metrics, report")
+    ap.add_argument("--source", action="store_true",
+                    help="do not compile flightlog's modules to bytecode first")
     args = ap.parse_args(argv)
     if not args.log.exists():
         print(f"{args.log} not found (needs ../shared/real_logs)", file=sys.stderr)
         return 1
     log = args.log.resolve()
+    if not args.source:
+        precompile()
     kind = log_kind(log)
     theirs = pymavlink_command(log, kind)
     print(f"log: {log.name} ({log.stat().st_size / 1e6:.2f} MB, {kind}); {args.rounds} paired rounds "
           f"per command; baseline: pymavlink {kind} read (recv_msg loop) as a whole process")
-    print(f"flightlog command: {' '.join(flightlog_command())}")
+    print(f"flightlog command: {' '.join(flightlog_command())}; modules "
+          f"{'run from source (no bytecode compiled first)' if args.source else 'compiled to bytecode first'}")
     print(f"{'command':<9}{'flightlog wall':>15}{'CPU':>7}{'peak MB':>9}{'pymavlink wall':>16}{'CPU':>7}"
           f"{'peak MB':>9}   {'speed-up (wall) median [IQR] min..max':<40}{'CPU':>6}")
     with tempfile.TemporaryDirectory() as tmp:

@@ -34,7 +34,7 @@ from flightlog.evaluation.height import HeightTrack
 from flightlog.evaluation.lift import ThrottleTrack
 from flightlog.log import FlightLog
 from flightlog.timegaps import isolated_stamps
-from flightlog.vehicle_rows import vehicle_rows
+from flightlog.vehicle_rows import vehicle_table
 
 GRAVITY_MSS = 9.80665
 
@@ -105,15 +105,15 @@ def _attitude(log: FlightLog) -> _Attitude | None:
     for name, r, p, dr, dp, scale in (("ATT", "Roll", "Pitch", "DesRoll", "DesPitch", 1.0),
                                       ("ANG", "Roll", "Pitch", "DesRoll", "DesPitch", 1.0),
                                       ("ATTITUDE", "roll", "pitch", "", "", 180.0 / math.pi)):
-        frame = vehicle_rows(log, name)
+        frame = vehicle_table(log, name)
         if frame is None or r not in frame.columns or p not in frame.columns or len(frame) < 3:
             continue
-        t = frame["time_s"].to_numpy(dtype=np.float64)
-        roll = frame[r].to_numpy(dtype=np.float64) * scale
-        pitch = frame[p].to_numpy(dtype=np.float64) * scale
+        t = frame.numbers("time_s")
+        roll = frame.numbers(r) * scale
+        pitch = frame.numbers(p) * scale
         if dr in frame.columns and dp in frame.columns:
-            e_r = np.abs((frame[dr].to_numpy(dtype=np.float64) - roll + 180.0) % 360.0 - 180.0)
-            e_p = np.abs(frame[dp].to_numpy(dtype=np.float64) - pitch)
+            e_r = np.abs((frame.numbers(dr) - roll + 180.0) % 360.0 - 180.0)
+            e_p = np.abs(frame.numbers(dp) - pitch)
             error = np.maximum(e_r, e_p)
         else:
             error = np.full(t.shape, np.nan)
@@ -143,14 +143,16 @@ def _unlimited_mask(log: FlightLog, t: np.ndarray) -> np.ndarray:
 
 def _acceleration(log: FlightLog) -> tuple[np.ndarray, np.ndarray] | None:
     """(time_s, |a| in g) of the first IMU."""
-    frame = log.messages.get("IMU")
+    frame = log.table("IMU")
     if frame is None or not {"AccX", "AccY", "AccZ"} <= set(frame.columns) or len(frame) < 3:
         return None
     for col in ("I", "Instance"):
         if col in frame.columns:
-            frame = frame.loc[frame[col].to_numpy() == frame[col].to_numpy().min()]
-    t = frame["time_s"].to_numpy(dtype=np.float64)
-    a = np.sqrt(sum(frame[c].to_numpy(dtype=np.float64) ** 2 for c in ("AccX", "AccY", "AccZ"))) / GRAVITY_MSS
+            values = frame[col]
+            first = np.nanmin(values) if values.dtype.kind == "f" else values.min()  # as pandas' min
+            frame = frame.take(values == first)
+    t = frame.numbers("time_s")
+    a = np.sqrt(sum(frame.numbers(c) ** 2 for c in ("AccX", "AccY", "AccZ"))) / GRAVITY_MSS
     ok = ~isolated_stamps(t) & np.isfinite(a)
     order = np.argsort(t[ok], kind="stable")
     return t[ok][order], a[ok][order]

@@ -69,11 +69,11 @@ def sort_flags(flags: Iterable[Flag]) -> tuple[Flag, ...]:
 
 def error_records(log: FlightLog) -> list[tuple[float, int, int]]:
     """``(time_s, subsystem, code)`` of every ERR record, in file order."""
-    err = log.messages.get("ERR")
+    err = log.table("ERR")
     if err is None or len(err) == 0 or not {"Subsys", "ECode"} <= set(err.columns):
         return []
-    return list(zip(err["time_s"].to_numpy(dtype=np.float64).tolist(), err["Subsys"].to_numpy().astype(int).tolist(),
-                    err["ECode"].to_numpy().astype(int).tolist()))
+    return list(zip(err.numbers("time_s").tolist(), err["Subsys"].astype(int).tolist(),
+                    err["ECode"].astype(int).tolist()))
 
 
 def err_flags(log: FlightLog) -> list[Flag]:
@@ -142,12 +142,12 @@ def saturation_flags(log: FlightLog, min_s: float = 0.5) -> list[Flag]:
     current limit; 1 means no limit), and any motor output at or
     above the top of its range (MOT_PWM_MAX / RC3_MAX scaled by MOT_SPIN_MAX) for ``min_s``."""
     flags: list[Flag] = []
-    motb = log.messages.get("MOTB")
+    motb = log.table("MOTB")
     if motb is not None and "ThLimit" in motb.columns and len(motb):
-        t = motb["time_s"].to_numpy(dtype=np.float64)
-        for a, b in _timed_runs(t, motb["ThLimit"].to_numpy(dtype=np.float64) < THROTTLE_UNLIMITED, min_s):
+        t = motb.numbers("time_s")
+        for a, b in _timed_runs(t, motb.numbers("ThLimit") < THROTTLE_UNLIMITED, min_s):
             flags.append(Flag("saturation", a, b, "throttle limited below full (MOTB.ThLimit < 1)"))
-    rcou = log.messages.get("RCOU")
+    rcou = log.table("RCOU")
     if rcou is None or len(rcou) == 0:
         return flags
     cols = next((c for c in (("C1", "C2", "C3", "C4"), ("Ch1", "Ch2", "Ch3", "Ch4"), ("Chan1", "Chan2", "Chan3", "Chan4"))
@@ -156,8 +156,8 @@ def saturation_flags(log: FlightLog, min_s: float = 0.5) -> list[Flag]:
         return flags
     lo, hi, source = ardupilot.motor_pwm_range(log.params)
     top = lo + (hi - lo) * ardupilot.spin_max(log.params)
-    t = rcou["time_s"].to_numpy(dtype=np.float64)
-    pwm = np.vstack([rcou[c].to_numpy(dtype=np.float64) for c in cols])
+    t = rcou.numbers("time_s")
+    pwm = np.vstack([rcou.numbers(c) for c in cols])
     at_max = (pwm >= top - 1.0).any(axis=0)
     for a, b in _timed_runs(t, at_max, min_s):
         flags.append(Flag("saturation", a, b, f"a motor at maximum output (RCOU >= {top:.0f} us from {source} and "

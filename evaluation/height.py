@@ -22,7 +22,7 @@ import numpy as np
 
 from flightlog.log import FlightLog
 from flightlog.timegaps import isolated_stamps, logging_gaps
-from flightlog.vehicle_rows import vehicle_rows
+from flightlog.vehicle_rows import vehicle_table
 
 #: Height sources in order of preference: (message, field, scale to m up).
 HEIGHT_SOURCES: tuple[tuple[str, str, float], ...] = (
@@ -127,11 +127,11 @@ def nan_smooth(values: np.ndarray, width: int) -> np.ndarray:
 
 
 def _samples(log: FlightLog, name: str, col: str, scale: float) -> tuple[np.ndarray, np.ndarray] | None:
-    frame = vehicle_rows(log, name)
+    frame = vehicle_table(log, name)
     if frame is None or col not in frame.columns or "time_s" not in frame.columns or len(frame) == 0:
         return None
-    t = frame["time_s"].to_numpy(dtype=np.float64)
-    h = frame[col].to_numpy(dtype=np.float64) * scale
+    t = frame.numbers("time_s")
+    h = frame.numbers(col) * scale
     ok = ~isolated_stamps(t) & np.isfinite(h)
     t, h = t[ok], h[ok]
     order = np.argsort(t, kind="stable")
@@ -140,12 +140,12 @@ def _samples(log: FlightLog, name: str, col: str, scale: float) -> tuple[np.ndar
 
 def _estimate_departs(log: FlightLog, p: HeightParameters) -> tuple[str, float] | None:
     """(baro column, disagreement m) when CTUN.Alt departs from the baro altitude of the same rows."""
-    ctun = log.messages.get("CTUN")
+    ctun = log.table("CTUN")
     if ctun is None or "Alt" not in ctun.columns:
         return None
     for col in _BARO_COLUMNS:
         if col in ctun.columns:
-            diff = ctun["Alt"].to_numpy(dtype=np.float64) - ctun[col].to_numpy(dtype=np.float64)
+            diff = ctun.numbers("Alt") - ctun.numbers(col)
             diff = diff[np.isfinite(diff)]
             if diff.size < p.min_samples:
                 return None

@@ -23,7 +23,7 @@ import numpy as np
 from flightlog import ardupilot
 from flightlog.log import FlightLog
 from flightlog.timegaps import isolated_stamps
-from flightlog.vehicle_rows import vehicle_rows
+from flightlog.vehicle_rows import vehicle_table
 
 #: (message, column, scale to 0..1 throttle)
 THROTTLE_SOURCES: tuple[tuple[str, str, float], ...] = (
@@ -104,13 +104,13 @@ def _sorted(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _throttle_column(log: FlightLog) -> tuple[np.ndarray, np.ndarray, str] | None:
     for name, col, scale in THROTTLE_SOURCES:
-        frame = vehicle_rows(log, name)
+        frame = vehicle_table(log, name)
         if frame is None or col not in frame.columns or len(frame) < 2:
             continue
-        v = frame[col].to_numpy(dtype=np.float64) * scale
+        v = frame.numbers(col) * scale
         if name == "CTUN" and col == "ThO" and np.nanmax(np.abs(v)) > 5:  # a 0..1000 ThO (some 3.3 builds)
             v = v * 1e-3
-        t, v = _sorted(frame["time_s"].to_numpy(dtype=np.float64), v)
+        t, v = _sorted(frame.numbers("time_s"), v)
         if t.size >= 2:
             return t, np.clip(v, 0.0, 1.0), f"{name}.{col}"
     return None
@@ -124,13 +124,13 @@ def _motor_output(log: FlightLog) -> tuple[np.ndarray, np.ndarray, str] | None:
         spin_min = thr_min / 1000.0 if thr_min is not None and 0 <= thr_min < 500 else 0.15
     top = ardupilot.spin_max(log.params)
     for name, cols in MOTOR_SOURCES:
-        frame = vehicle_rows(log, name)
+        frame = vehicle_table(log, name)
         if frame is None or not all(c in frame.columns for c in cols) or len(frame) < 2:
             continue
-        pwm = np.mean([frame[c].to_numpy(dtype=np.float64) for c in cols], axis=0)
+        pwm = np.mean([frame.numbers(c) for c in cols], axis=0)
         u = (pwm - lo) / (hi - lo)
         thrust = (u - spin_min) / max(top - spin_min, 1e-3)
-        t, v = _sorted(frame["time_s"].to_numpy(dtype=np.float64), thrust)
+        t, v = _sorted(frame.numbers("time_s"), thrust)
         if t.size >= 2:
             return t, np.clip(v, 0.0, 1.0), f"{name} motors 1-4"
     return None

@@ -35,15 +35,20 @@ from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Iterable, Sequence
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
 
 from flightlog import ardupilot
 from flightlog.evaluation.flags import Flag
 from flightlog.formats import is_mavlink  # noqa: F401  (the one MAVLink-name test; evaluation.document uses it)
 from flightlog.log import FlightLog
 from flightlog.timegaps import isolated_stamps
-from flightlog.vehicle_rows import vehicle_rows
+from flightlog.table import Table, coerce_float
+from flightlog.vehicle_rows import vehicle_table
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 # ----------------------------------------------------------------------------- parameters
 
@@ -339,8 +344,10 @@ class SignalPair:
         """Boolean mask of the samples with ``start_s <= time_s < end_s``."""
         return (self.time_s >= start_s) & (self.time_s < end_s)
 
-    def to_frame(self) -> pd.DataFrame:
+    def to_frame(self) -> "pd.DataFrame":
         """Columns ``time_s, desired, actual, error, valid`` (for plots)."""
+        import pandas as pd
+
         return pd.DataFrame({"time_s": self.time_s, "desired": self.desired, "actual": self.actual,
                              "error": self.error, "valid": self.valid})
 
@@ -354,12 +361,12 @@ def wrap_deg(angle_deg: np.ndarray | float) -> np.ndarray:
 # ----------------------------------------------------------------------------- value access
 
 
-def _quaternion(frame: pd.DataFrame) -> np.ndarray | None:
+def _quaternion(frame: Table) -> np.ndarray | None:
     """(n, 4) quaternion w, x, y, z from a ``q`` list column or ``q1..q4`` / ``q[0]..`` columns."""
     for names in (("q1", "q2", "q3", "q4"), ("q[0]", "q[1]", "q[2]", "q[3]"), ("q_0", "q_1", "q_2", "q_3"),
                   ("q0", "q1", "q2", "q3")):
         if all(n in frame.columns for n in names):
-            return np.column_stack([frame[n].to_numpy(dtype=np.float64) for n in names])
+            return np.column_stack([frame.numbers(n) for n in names])
     if "q" in frame.columns:
         try:
             return np.array([list(v) for v in frame["q"]], dtype=np.float64).reshape(-1, 4)
@@ -382,7 +389,7 @@ _IGNORE_BITS = {"x": 1, "y": 2, "z": 4, "vx": 8, "vy": 16, "vz": 32,
                 "body_roll_rate": 1, "body_pitch_rate": 2, "body_yaw_rate": 4}
 
 
-def _field_values(frame: pd.DataFrame, message: str, fieldname: str) -> np.ndarray | None:
+def _field_values(frame: Table, message: str, fieldname: str) -> np.ndarray | None:
     """Raw (unscaled) values of a possibly derived field; None when the frame lacks it."""
     if fieldname.startswith("q."):
         q = _quaternion(frame)
@@ -390,20 +397,21 @@ def _field_values(frame: pd.DataFrame, message: str, fieldname: str) -> np.ndarr
             return None
         values = _euler_deg(q, fieldname[2:])
         if "type_mask" in frame.columns:  # bit 7: attitude ignored
-            values = np.where(frame["type_mask"].to_numpy().astype(np.int64) & 128, np.nan, values)
+            values = np.where(frame["type_mask"].astype(np.int64) & 128, np.nan, values)
         return values
     if fieldname not in frame.columns:
         return None
-    values = pd.to_numeric(frame[fieldname], errors="coerce").to_numpy(dtype=np.float64)
+    values = coerce_float(frame[fieldname])
     if message in ("POSITION_TARGET_LOCAL_NED", "ATTITUDE_TARGET") and "type_mask" in frame.columns:
         bit = _IGNORE_BITS.get(fieldname)
         if bit:
-            values = np.where(frame["type_mask"].to_numpy().astype(np.int64) & bit, np.nan, values)
+            values = np.where(frame["type_mask"].astype(np.int64) & bit, np.nan, values)
     return values
 
 
-def _frame(log: FlightLog, name: str) -> pd.DataFrame | None:
-    frame = vehicle_rows(log, name)
+def _frame(log: FlightLog, name: str) -> Table | None:
+    """The vehicle's rows of message ``name`` (numpy columns), None without timed rows."""
+    frame = vehicle_table(log, name)
     if frame is None or len(frame) == 0 or "time_s" not in frame.columns:
         return None
     return frame
@@ -475,8 +483,8 @@ def resolve(log: FlightLog, axis: str) -> PairSpec | None:
 # ----------------------------------------------------------------------------- alignment
 
 
-def _sorted_times(frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    t = frame["time_s"].to_numpy(dtype=np.float64)
+def _sorted_times(frame: Table) -> tuple[np.ndarray, np.ndarray]:
+    t = frame.numbers("time_s")
     order = np.argsort(t, kind="stable")
     return t, order
 
@@ -819,7 +827,7 @@ def data_sufficiency(log: FlightLog) -> list[SufficiencyRow]:
                                        note))
             continue
         frame = _frame(log, spec.desired_message)
-        t = np.sort(frame["time_s"].to_numpy(dtype=np.float64))
+        t = np.sort(frame.numbers("time_s"))
         dt = _nominal_dt(t)
         rate = 1.0 / dt if dt > 0 else float("nan")
         note = spec.note

@@ -13,8 +13,10 @@ issue); otherwise this module only derives ArduPilot meaning from them:
 
 Modes are mode *changes*: a MODE record (or heartbeat) repeating the mode already in force
 (ArduPilot writes MODE at log start and at every arming) is dropped. Arming changes likewise
-keep only real transitions. Everything is vectorised over the frames; the per-record Python
-objects are built only for the (short) lists of changes.
+keep only real transitions. Everything is vectorised over the messages' numpy columns
+(:class:`~flightlog.table.Table`; no pandas: the DataFrames of ``FlightLog.messages`` are built
+only when a user asks for one); the per-record Python objects are built only for the (short)
+lists of changes.
 """
 
 from __future__ import annotations
@@ -22,12 +24,12 @@ from __future__ import annotations
 from typing import Iterable, Mapping
 
 import numpy as np
-import pandas as pd
 
 from flightlog import ardupilot
 from flightlog.timegaps import TimeGap, find_gaps, resume_untimed
 from flightlog.vehicle_rows import (AUTOPILOT_COMPONENT, MAV_AUTOPILOT_INVALID, rows_of_system,
                                     vehicle_system_id)
+from flightlog.table import Messages, Table, coerce_float
 from flightlog.log import (
     ISSUE_LOGGING_GAP,
     ISSUE_NOTE,
@@ -69,12 +71,13 @@ def assemble(parsed: ParsedLog, source: SourceInfo, *, messages: Iterable[str] |
     -------
     FlightLog
     """
-    frames = parsed.messages
+    frames = Messages.of(parsed.messages)
     issues = list(parsed.issues)
     gaps, interval = find_gaps(frames, parsed.formats, every_record_timed=parsed.format == "tlog")
     moved: dict = {}
     if parsed.format != "tlog":
         frames, moved = resume_untimed(frames, parsed.formats, gaps)
+    tables = frames.tables
     for gap in gaps:
         text = gap.message(interval)
         if moved.get(gap):
@@ -82,9 +85,9 @@ def assemble(parsed: ParsedLog, source: SourceInfo, *, messages: Iterable[str] |
                      f"take its time, {gap.end_s:.2f} s")
         issues.append(ParseIssue(ISSUE_LOGGING_GAP, None, 0, text))
     if parsed.format == "tlog":
-        meta = _tlog_meta(frames)
+        meta = _tlog_meta(tables)
     else:
-        meta = _dataflash_meta(frames, gaps)
+        meta = _dataflash_meta(tables, gaps)
         if meta["firmware"] is None and parsed.preamble:  # a text log's banner before its first FMT
             banner = [TextMessage(time_s=float("nan"), text=line) for line in parsed.preamble]
             meta["firmware"] = _firmware_from_texts(banner)
@@ -98,10 +101,10 @@ def assemble(parsed: ParsedLog, source: SourceInfo, *, messages: Iterable[str] |
         issues.append(ParseIssue(ISSUE_NOTE, None, 0,
                                  "no firmware version found (no VER record or version text)"))
 
-    kept = _select(frames, messages)
+    kept = frames if messages is None else frames.select(messages)
     if time_range is not None:
         start_s, end_s = float(time_range[0]), float(time_range[1])
-        kept = {name: _rows_in(frame, start_s, end_s) for name, frame in kept.items()}
+        kept = _rows_in(kept, start_s, end_s)
         meta = _meta_in(meta, start_s, end_s)
 
     return FlightLog(
@@ -121,21 +124,17 @@ def assemble(parsed: ParsedLog, source: SourceInfo, *, messages: Iterable[str] |
 
 
 # --------------------------------------------------------------------------- selection
-def _select(frames: Mapping[str, pd.DataFrame], messages: Iterable[str] | None) -> dict[str, pd.DataFrame]:
-    if messages is None:
-        return dict(frames)
-    wanted = set(messages)
-    return {name: frame for name, frame in frames.items() if name in wanted}
-
-
-def _rows_in(frame: pd.DataFrame, start_s: float, end_s: float) -> pd.DataFrame:
-    if "time_s" not in frame.columns:
-        return frame
-    t = frame["time_s"].to_numpy()
-    inside = (t >= start_s) & (t < end_s)
-    if inside.all():
-        return frame
-    return frame.loc[inside].reset_index(drop=True)
+def _rows_in(messages: Messages, start_s: float, end_s: float) -> Messages:
+    """Every message's rows with ``start_s <= time_s < end_s`` (frames: renumbered from 0)."""
+    changes = {}
+    for name, table in messages.tables.items():
+        if "time_s" not in table:
+            continue
+        t = table["time_s"]
+        inside = (t >= start_s) & (t < end_s)
+        if not inside.all():
+            changes[name] = (table.take(inside), (lambda m: lambda f: f.loc[m].reset_index(drop=True))(inside))
+    return messages.replaced(changes) if changes else messages
 
 
 def _meta_in(meta: dict, start_s: float, end_s: float) -> dict:
@@ -157,40 +156,55 @@ def _meta_in(meta: dict, start_s: float, end_s: float) -> dict:
     return out
 
 
-def _frame(frames: Mapping[str, pd.DataFrame], name: str, *columns: str) -> pd.DataFrame | None:
-    frame = frames.get(name)
-    if frame is None or len(frame) == 0 or any(c not in frame.columns for c in columns):
+def _frame(tables: Mapping[str, Table], name: str, *columns: str) -> Table | None:
+    table = tables.get(name)
+    if table is None or len(table) == 0 or any(c not in table for c in columns):
         return None
-    return frame
+    return table
 
 
-def _times(frame: pd.DataFrame) -> np.ndarray:
-    if "time_s" in frame.columns:
-        return frame["time_s"].to_numpy(dtype=np.float64)
-    return np.full(len(frame), np.nan)
+def _times(table: Table) -> np.ndarray:
+    if "time_s" in table:
+        return table.numbers("time_s")
+    return np.full(len(table), np.nan)
 
 
-def _numbers(frame: pd.DataFrame, column: str) -> np.ndarray:
-    """``frame[column]`` as float64, NaN where a row holds no finite number.
+def _numbers(table: Table, column: str) -> np.ndarray:
+    """``table[column]`` as float64, NaN where a row holds no finite number.
 
     A name read with two layouts (logs joined end to end, a redefined FMT) has rows without
     some columns, or with text where a number belongs: those rows carry no value here.
     """
-    if column not in frame.columns:
-        return np.full(len(frame), np.nan)
-    values = frame[column]
-    if values.dtype.kind in "iuf":
-        out = values.to_numpy(dtype=np.float64)
-    else:
-        out = pd.to_numeric(values, errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
+    if column not in table:
+        return np.full(len(table), np.nan)
+    values = table[column]
+    out = values.astype(np.float64) if values.dtype.kind in "iuf" else coerce_float(values)
     return np.where(np.isfinite(out), out, np.nan)
 
 
-def _finite_items(frame: pd.DataFrame, row: int) -> dict:
+def _factorize(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(codes, distinct values in order of first occurrence) of a column; missing (None, NaN):
+    code -1 (as ``pd.factorize``)."""
+    index: dict = {}
+    codes = np.empty(len(values), dtype=np.int64)
+    for i, value in enumerate(values.tolist()):
+        if value is None or (isinstance(value, float) and value != value):
+            codes[i] = -1
+            continue
+        code = index.get(value)
+        if code is None:
+            code = index[value] = len(index)
+        codes[i] = code
+    distinct = np.empty(len(index), dtype=object)
+    distinct[:] = list(index)
+    return codes, distinct
+
+
+def _finite_items(table: Table, row: int) -> dict:
     """Row ``row`` as a dict without missing values (NaN, None)."""
     out = {}
-    for column in frame.columns:
-        value = frame[column].iloc[row]
+    for column in table.columns:
+        value = table[column][row]
         if value is None or (isinstance(value, (float, np.floating)) and not np.isfinite(value)):
             continue
         out[column] = value
@@ -198,7 +212,7 @@ def _finite_items(frame: pd.DataFrame, row: int) -> dict:
 
 
 # --------------------------------------------------------------------------- DataFlash / text
-def _dataflash_meta(frames: Mapping[str, pd.DataFrame], gaps: tuple[TimeGap, ...] = ()) -> dict:
+def _dataflash_meta(frames: Mapping[str, Table], gaps: tuple[TimeGap, ...] = ()) -> dict:
     texts = _texts(_frame(frames, "MSG", "Message"), "Message", None)
     firmware = _firmware_dataflash(frames, texts)
     vehicle = _vehicle_dataflash(frames, firmware, texts)
@@ -216,7 +230,7 @@ def _dataflash_meta(frames: Mapping[str, pd.DataFrame], gaps: tuple[TimeGap, ...
     }
 
 
-def _firmware_dataflash(frames: Mapping[str, pd.DataFrame], texts: list[TextMessage]) -> Firmware | None:
+def _firmware_dataflash(frames: Mapping[str, Table], texts: list[TextMessage]) -> Firmware | None:
     ver = _frame(frames, "VER", "Maj", "Min")
     if ver is not None:
         usable = np.flatnonzero(np.isfinite(_numbers(ver, "Maj")) & np.isfinite(_numbers(ver, "Min")))
@@ -238,7 +252,7 @@ def _firmware_from_texts(texts: list[TextMessage]) -> Firmware | None:
     return None
 
 
-def _vehicle_dataflash(frames: Mapping[str, pd.DataFrame], firmware: Firmware | None,
+def _vehicle_dataflash(frames: Mapping[str, Table], firmware: Firmware | None,
                        texts: list[TextMessage]) -> str:
     ver = _frame(frames, "VER", "BU")
     builds = _numbers(ver, "BU") if ver is not None else np.zeros(0)
@@ -256,9 +270,8 @@ def _vehicle_dataflash(frames: Mapping[str, pd.DataFrame], firmware: Firmware | 
     return "unknown"
 
 
-def _params(frame: pd.DataFrame, name_col: str, value_col: str) -> tuple[dict[str, float], list[ParamChange]]:
-    all_codes, uniques = pd.factorize(frame[name_col])  # on the column's own (arrow) storage
-    distinct = np.asarray(uniques.astype(object), dtype=object)
+def _params(frame: Table, name_col: str, value_col: str) -> tuple[dict[str, float], list[ParamChange]]:
+    all_codes, distinct = _factorize(frame[name_col])
     valid = all_codes >= 0
     for empty in np.flatnonzero(distinct == "").tolist():
         valid &= all_codes != empty
@@ -290,7 +303,7 @@ def _params(frame: pd.DataFrame, name_col: str, value_col: str) -> tuple[dict[st
     return params, changes
 
 
-def _modes_dataflash(frame: pd.DataFrame | None, vehicle: str) -> list[ModeChange]:
+def _modes_dataflash(frame: Table | None, vehicle: str) -> list[ModeChange]:
     """Mode changes from MODE rows: ModeNum where the row has it, else Mode (a number, or in text
     logs the mode's name). Rows with neither (another layout of the name) are passed over."""
     if frame is None or not {"ModeNum", "Mode"} & set(frame.columns):
@@ -298,7 +311,7 @@ def _modes_dataflash(frame: pd.DataFrame | None, vehicle: str) -> list[ModeChang
     times = _times(frame)
     reasons = _numbers(frame, "Rsn") if "Rsn" in frame.columns else None
     mode_nums = _numbers(frame, "ModeNum")
-    raw = frame["Mode"].to_numpy(dtype=object) if "Mode" in frame.columns else np.full(len(frame), None)
+    raw = np.asarray(frame["Mode"], dtype=object) if "Mode" in frame.columns else np.full(len(frame), None)
     modes: list[ModeChange] = []
     for k in range(len(frame)):
         number: int | None
@@ -321,7 +334,7 @@ def _modes_dataflash(frame: pd.DataFrame | None, vehicle: str) -> list[ModeChang
     return modes
 
 
-def _events(frame: pd.DataFrame | None) -> list[Event]:
+def _events(frame: Table | None) -> list[Event]:
     if frame is None:
         return []
     ids = _numbers(frame, "Id")
@@ -330,7 +343,7 @@ def _events(frame: pd.DataFrame | None) -> list[Event]:
             for t, i in zip(times, ids) if np.isfinite(i)]
 
 
-def _arming_dataflash(frames: Mapping[str, pd.DataFrame], gaps: tuple[TimeGap, ...] = ()) -> list[ArmingChange]:
+def _arming_dataflash(frames: Mapping[str, Table], gaps: tuple[TimeGap, ...] = ()) -> list[ArmingChange]:
     arm = _frame(frames, "ARM", "ArmState")
     if arm is not None:
         state = _numbers(arm, "ArmState")
@@ -367,7 +380,7 @@ def _transitions(times: np.ndarray, armed: np.ndarray, source: str, methods: np.
     rearm = np.zeros_like(armed)
     if source != "HEARTBEAT" and armed.size > 1:
         armed_times = np.where(armed, times, np.nan)
-        last_arm = pd.Series(armed_times).ffill().shift(1).to_numpy()
+        last_arm = np.r_[np.nan, _ffill(armed_times)[:-1]]
         rearm[1:] = armed[1:] & armed[:-1] & (times[1:] - last_arm[1:] >= REARM_MIN_GAP_S)
     if initial_armed_only and not armed[0]:
         change[0] = False
@@ -382,12 +395,19 @@ def _transitions(times: np.ndarray, armed: np.ndarray, source: str, methods: np.
     return out
 
 
-def _texts(frame: pd.DataFrame | None, column: str, severity_column: str | None) -> list[TextMessage]:
+def _ffill(values: np.ndarray) -> np.ndarray:
+    """Each NaN replaced by the last non-NaN value before it (leading NaNs stay)."""
+    at = np.where(np.isnan(values), 0, np.arange(values.size))
+    np.maximum.accumulate(at, out=at)
+    return values[at]
+
+
+def _texts(frame: Table | None, column: str, severity_column: str | None) -> list[TextMessage]:
     if frame is None:
         return []
-    texts = frame[column].astype(object).to_numpy()
+    texts = np.asarray(frame[column], dtype=object)
     times = _times(frame)
-    severities = frame[severity_column].to_numpy() if severity_column else None
+    severities = frame[severity_column] if severity_column else None
     out = []
     for k, text in enumerate(texts):
         if not isinstance(text, str):
@@ -398,12 +418,12 @@ def _texts(frame: pd.DataFrame | None, column: str, severity_column: str | None)
 
 
 # --------------------------------------------------------------------------- tlog
-def _tlog_meta(frames: Mapping[str, pd.DataFrame]) -> dict:
+def _tlog_meta(frames: Mapping[str, Table]) -> dict:
     heartbeat_all = _frame(frames, "HEARTBEAT", "custom_mode", "base_mode")
     sysid = vehicle_system_id(heartbeat_all)
     heartbeat = rows_of_system(heartbeat_all, sysid, AUTOPILOT_COMPONENT)
     if heartbeat is not None and "autopilot" in heartbeat.columns:
-        heartbeat = heartbeat.loc[heartbeat["autopilot"].to_numpy() != MAV_AUTOPILOT_INVALID]
+        heartbeat = heartbeat.take(heartbeat["autopilot"] != MAV_AUTOPILOT_INVALID)
         heartbeat = heartbeat if len(heartbeat) else None
 
     status = rows_of_system(_frame(frames, "STATUSTEXT", "text"), sysid, None)
@@ -412,7 +432,7 @@ def _tlog_meta(frames: Mapping[str, pd.DataFrame]) -> dict:
 
     mav_type = None
     if heartbeat is not None and "type" in heartbeat.columns:
-        types, counts = np.unique(heartbeat["type"].to_numpy(), return_counts=True)
+        types, counts = np.unique(heartbeat["type"], return_counts=True)
         mav_type = int(types[np.argmax(counts)])
     vehicle = ardupilot.vehicle_from(mav_type=mav_type)
     if vehicle == "unknown" and firmware is not None:
@@ -426,12 +446,12 @@ def _tlog_meta(frames: Mapping[str, pd.DataFrame]) -> dict:
     arming: list[ArmingChange] = []
     if heartbeat is not None:
         times = _times(heartbeat)
-        custom = heartbeat["custom_mode"].to_numpy().astype(np.int64)
+        custom = heartbeat["custom_mode"].astype(np.int64)
         change = np.r_[True, custom[1:] != custom[:-1]]
         modes = [ModeChange(time_s=float(times[i]), number=int(custom[i]),
                             name=ardupilot.mode_name(vehicle, int(custom[i])))
                  for i in np.flatnonzero(change)]
-        armed = (heartbeat["base_mode"].to_numpy().astype(np.int64) & MAV_MODE_FLAG_SAFETY_ARMED) != 0
+        armed = (heartbeat["base_mode"].astype(np.int64) & MAV_MODE_FLAG_SAFETY_ARMED) != 0
         arming = _transitions(times, armed, "HEARTBEAT", None, initial_armed_only=True)
     return {
         "params": params,
@@ -445,12 +465,12 @@ def _tlog_meta(frames: Mapping[str, pd.DataFrame]) -> dict:
     }
 
 
-def _statustexts(frame: pd.DataFrame | None) -> list[TextMessage]:
+def _statustexts(frame: Table | None) -> list[TextMessage]:
     """STATUSTEXT rows as texts; chunks of one long text (same non-zero ``id``) are joined."""
     texts = _texts(frame, "text", "severity" if frame is not None and "severity" in frame.columns else None)
-    if frame is None or "id" not in frame.columns or not np.any(frame["id"].to_numpy() != 0):
+    if frame is None or "id" not in frame.columns or not np.any(frame["id"] != 0):
         return texts
-    ids = [int(i) for i, t in zip(frame["id"].to_numpy(), frame["text"].astype(object).to_numpy())
+    ids = [int(i) for i, t in zip(frame["id"], np.asarray(frame["text"], dtype=object))
            if isinstance(t, str)]
     joined: list[tuple[TextMessage, int]] = []
     for text, ident in zip(texts, ids):

@@ -16,16 +16,19 @@ import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
-import pandas as pd
 
 from flightlog.ardupilot import Firmware, generation_unit  # noqa: F401  (Firmware: part of the model)
 from flightlog.arming import armed_intervals
 from flightlog.errors import MissingMessageError, UnitsWarning
 from flightlog.fileio import file_sha256
 from flightlog.formats.dfformat import builtin_scale
+from flightlog.table import Messages, Table, tables_of
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 # Parse-issue kinds (ParseIssue.kind). Kept as plain strings so JSON stays readable.
 ISSUE_CORRUPT = "corrupt_bytes"  # bytes that are no record, skipped while resynchronising
@@ -119,17 +122,19 @@ class ParsedLog:
     """What a format reader returns: frames in file order plus formats and issues.
 
     ``preamble`` holds text lines before the first record that are no records (a text log's
-    banner, e.g. ``ArduCopter V3.0.1``, written before its first FMT line).
+    banner, e.g. ``ArduCopter V3.0.1``, written before its first FMT line). ``messages`` is a
+    :class:`~flightlog.table.Messages` (frames built on first access; ``messages.tables`` the
+    numpy columns) or a plain dict of DataFrames.
     """
 
-    messages: dict[str, pd.DataFrame]
+    messages: Mapping[str, "pd.DataFrame"]
     formats: dict[str, MessageFormat]
     issues: list[ParseIssue]
     format: str  # "dataflash" | "text" | "tlog"
     preamble: tuple[str, ...] = ()
 
     def __repr__(self) -> str:
-        rows = sum(len(f) for f in self.messages.values())
+        rows = sum(len(t) for t in tables_of(self.messages).values())
         return (f"ParsedLog({self.format}: {len(self.messages)} message types, {rows:,} rows, "
                 f"{len(self.issues)} issue(s))")
 
@@ -205,10 +210,12 @@ class FlightLog:
     """A read log: frames per message type plus ArduPilot meaning. Immutable.
 
     ``messages[NAME]`` is a DataFrame whose columns are the log's own column names (FMT labels
-    or MAVLink fields), rows in file order, plus a float64 ``time_s`` (seconds since boot).
+    or MAVLink fields), rows in file order, plus a float64 ``time_s`` (seconds since boot); it is
+    built on first access. The same columns as numpy arrays, without pandas: :meth:`table`,
+    :meth:`column` and :attr:`tables` (what the library's own analysis reads).
     """
 
-    messages: Mapping[str, pd.DataFrame]
+    messages: Mapping[str, "pd.DataFrame"]
     formats: Mapping[str, MessageFormat]
     source: SourceInfo
     issues: tuple[ParseIssue, ...] = ()
@@ -223,7 +230,7 @@ class FlightLog:
 
     def __repr__(self) -> str:
         """A few lines, like pandas: file, firmware, time span, messages, model counts, issues."""
-        rows = {name: len(frame) for name, frame in self.messages.items()}
+        rows = {name: len(table) for name, table in self.tables.items()}
         biggest = sorted((n for n in rows if rows[n]), key=lambda n: (-rows[n], n))
         shown = ", ".join(f"{n} {rows[n]:,}" for n in biggest[:6]) + (", ..." if len(biggest) > 6 else "")
         lo, hi = self.time_range_s
@@ -248,10 +255,40 @@ class FlightLog:
     def __contains__(self, name: str) -> bool:
         return name in self.messages
 
+    @cached_property
+    def tables(self) -> Mapping[str, Table]:
+        """``name -> Table``: every message's columns as numpy arrays (no pandas needed)."""
+        if not isinstance(self.messages, Messages):
+            return Messages.of(self.messages).tables
+        return self.messages.tables
+
+    def table(self, name: str) -> Table | None:
+        """Message ``name``'s columns as numpy arrays (a :class:`~flightlog.table.Table`:
+        ``table[column]``, ``len(table)``, ``table.columns``), or None when the log has none."""
+        return self.tables.get(name)
+
+    def column(self, name: str, column: str, dtype=None) -> np.ndarray:
+        """Values of ``name.column`` as a numpy array (what ``messages[name][column].to_numpy()``
+        gives; ``dtype`` converts).
+
+        Raises
+        ------
+        flightlog.errors.MissingMessageError
+            The log has no message ``name`` or it no column ``column``.
+        """
+        table = self.tables.get(name)
+        if table is None:
+            raise MissingMessageError(name, self.tables, f"{self.source.path}: {name}.{column}")
+        if column not in table:
+            raise MissingMessageError(f"{name}.{column}", [f"{name}.{c}" for c in table.columns],
+                                      f"{self.source.path}")
+        values = table[column]
+        return values if dtype is None else np.asarray(values, dtype=dtype)
+
     def has(self, name: str, *columns: str) -> bool:
         """True when message ``name`` exists with rows and has every column given."""
-        frame = self.messages.get(name)
-        return frame is not None and len(frame) > 0 and all(c in frame.columns for c in columns)
+        table = self.tables.get(name)
+        return table is not None and table.has(*columns)
 
     def _format_of(self, name: str) -> MessageFormat | None:
         """The format of ``name``; :class:`~flightlog.errors.MissingMessageError` when the log
@@ -299,13 +336,7 @@ class FlightLog:
         column for this firmware, the values are returned as logged with a
         :class:`~flightlog.errors.UnitsWarning`.
         """
-        frame = self.messages.get(name)
-        if frame is None:
-            raise MissingMessageError(name, self.messages, f"{self.source.path}: {name}.{column}")
-        if column not in frame.columns:
-            raise MissingMessageError(f"{name}.{column}", [f"{name}.{c}" for c in frame.columns],
-                                      f"{self.source.path}")
-        values = frame[column].to_numpy(dtype=np.float64)
+        values = self.column(name, column, np.float64)
         fmt = self.formats.get(name)
         if fmt is None or not fmt.multipliers or column not in fmt.columns:
             return self._si_by_generation(name, column, values)
@@ -329,13 +360,13 @@ class FlightLog:
             return values
         return values * row.scale
 
-    @property
+    @cached_property
     def time_range_s(self) -> tuple[float, float]:
         """(first, last) ``time_s`` over all frames with rows; (nan, nan) for an empty log."""
         lo, hi = np.inf, -np.inf
-        for frame in self.messages.values():
-            if len(frame) and "time_s" in frame:
-                t = frame["time_s"].to_numpy()
+        for table in self.tables.values():
+            if len(table) and "time_s" in table:
+                t = table["time_s"]
                 t = t[np.isfinite(t)]
                 if t.size:
                     lo = min(lo, float(t.min()))

@@ -148,7 +148,7 @@ def _request_notes(log: FlightLog, present: set[str], wanted: set[str] | None,
         if missing:
             notes.append(ParseIssue(ISSUE_NOTE, None, 0, f"asked for message(s) this log does not hold: "
                                                          f"{', '.join(missing)}"))
-    if window is not None and log.messages and not any(len(f) for f in log.messages.values()):
+    if window is not None and log.messages and not any(len(t) for t in log.tables.values()):
         notes.append(ParseIssue(ISSUE_NOTE, None, 0, f"no record lies in the time range "
                                                      f"[{window[0]:g}, {window[1]:g}) s"))
     return notes

@@ -29,11 +29,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
-import pandas as pd
 
-from flightlog.vehicle_rows import vehicle_rows
+from flightlog.table import Messages, Table, tables_of
+from flightlog.vehicle_rows import vehicle_table
 
 if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
     from flightlog.log import FlightLog, MessageFormat
 
 #: EV id written when the vehicle arms (restarts logging with LOG_DISARMED = 0)
@@ -117,17 +119,17 @@ def isolated_stamps(time_s: np.ndarray, jump_s: float = DEFAULT_GAP_PARAMETERS.o
     return bad
 
 
-def _timed_stamps(frames: Mapping[str, pd.DataFrame], formats: Mapping[str, "MessageFormat"],
+def _timed_stamps(tables: Mapping[str, Table], formats: Mapping[str, "MessageFormat"],
                   params: GapParameters, every_record_timed: bool) -> np.ndarray:
     parts = []
-    for name, frame in frames.items():
+    for name, table in tables.items():
         if every_record_timed:  # telemetry: only the vehicle's packets (the GCS logs its own)
-            frame = vehicle_rows(frames, name, component=None)
-        if frame is None or len(frame) == 0 or "time_s" not in frame.columns:
+            table = vehicle_table(tables, name, component=None)
+        if table is None or len(table) == 0 or "time_s" not in table:
             continue
         if not every_record_timed and not has_own_time(formats.get(name), name):
             continue
-        t = frame["time_s"].to_numpy(dtype=np.float64)
+        t = table.numbers("time_s")
         parts.append(t[~isolated_stamps(t, params.outlier_jump_s)])
     if not parts:
         return np.empty(0)
@@ -140,15 +142,16 @@ def record_interval_s(stamps: np.ndarray) -> float:
     return float(np.percentile(steps, 99)) if steps.size else float("nan")
 
 
-def find_gaps(frames: Mapping[str, pd.DataFrame], formats: Mapping[str, "MessageFormat"],
+def find_gaps(frames: Mapping, formats: Mapping[str, "MessageFormat"],
               params: GapParameters = DEFAULT_GAP_PARAMETERS, *,
               every_record_timed: bool = False) -> tuple[tuple[TimeGap, ...], float]:
-    """The logging gaps of a log's frames and the log's record interval (s).
+    """The logging gaps of a log's messages (tables, frames or a
+    :class:`~flightlog.table.Messages`) and the log's record interval (s).
 
     ``every_record_timed`` (tlog: every packet has a receive time) counts every frame's stamps;
     otherwise only records whose format has its own time column.
     """
-    t = _timed_stamps(frames, formats, params, every_record_timed)
+    t = _timed_stamps(tables_of(frames), formats, params, every_record_timed)
     interval = record_interval_s(t)
     if not np.isfinite(interval):
         return (), interval
@@ -172,26 +175,29 @@ def find_gaps(frames: Mapping[str, pd.DataFrame], formats: Mapping[str, "Message
     return tuple(gaps), interval
 
 
-def resume_untimed(frames: Mapping[str, pd.DataFrame], formats: Mapping[str, "MessageFormat"],
-                   gaps: tuple[TimeGap, ...]) -> tuple[dict[str, pd.DataFrame], dict[TimeGap, int]]:
+def resume_untimed(frames: Mapping, formats: Mapping[str, "MessageFormat"],
+                   gaps: tuple[TimeGap, ...]) -> tuple[Messages, dict[TimeGap, int]]:
     """Give the untimed records that restart logging after each gap the time it resumed.
 
     At a gap starting at ``T0``, the untimed EV records stamped ``T0`` from the first EV ARMED
     on (file order), and the untimed MODE records stamped ``T0`` of a gap where such an arming
-    was found, move to the gap's end. Returns the frames (copies where changed) and the number
-    of records moved per gap.
+    was found, move to the gap's end. Returns the messages (a :class:`~flightlog.table.Messages`;
+    changed ones get new tables, and frames that are copies with the new ``time_s``) and the
+    number of records moved per gap.
     """
-    out = dict(frames)
+    messages = Messages.of(frames)
+    tables = messages.tables
     moved: dict[TimeGap, int] = {}
     if not gaps:
-        return out, moved
+        return messages, moved
+    changes: dict[str, tuple[Table, object]] = {}
     starts = np.array([g.start_s for g in gaps])
     ends = np.array([g.end_s for g in gaps])
     armed_at: set[int] = set()
-    ev = frames.get("EV")
-    if ev is not None and len(ev) and "Id" in ev.columns and not has_own_time(formats.get("EV"), "EV"):
-        t = ev["time_s"].to_numpy(dtype=np.float64).copy()
-        ids = ev["Id"].to_numpy()
+    ev = tables.get("EV")
+    if ev is not None and len(ev) and "Id" in ev and not has_own_time(formats.get("EV"), "EV"):
+        t = ev.numbers("time_s").copy()
+        ids = ev["Id"]
         for k, t0 in enumerate(starts):
             rows = np.flatnonzero(t == t0)
             armed = rows[ids[rows] == _EV_ARMED]
@@ -201,10 +207,10 @@ def resume_untimed(frames: Mapping[str, pd.DataFrame], formats: Mapping[str, "Me
                 moved[gaps[k]] = moved.get(gaps[k], 0) + int(take.size)
                 armed_at.add(k)
         if armed_at:
-            out["EV"] = ev.assign(time_s=t)
-    mode = frames.get("MODE")
+            changes["EV"] = _new_times(ev, t)
+    mode = tables.get("MODE")
     if armed_at and mode is not None and len(mode) and not has_own_time(formats.get("MODE"), "MODE"):
-        t = mode["time_s"].to_numpy(dtype=np.float64).copy()
+        t = mode.numbers("time_s").copy()
         changed = False
         for k in armed_at:
             rows = np.flatnonzero(t == starts[k])
@@ -213,13 +219,25 @@ def resume_untimed(frames: Mapping[str, pd.DataFrame], formats: Mapping[str, "Me
                 moved[gaps[k]] = moved.get(gaps[k], 0) + int(rows.size)
                 changed = True
         if changed:
-            out["MODE"] = mode.assign(time_s=t)
-    return out, moved
+            changes["MODE"] = _new_times(mode, t)
+    return (messages.replaced(changes) if changes else messages), moved
+
+
+def _new_times(table: Table, time_s: np.ndarray):
+    """(the table with ``time_s`` replaced, the same change to its frame)."""
+    return table.with_column("time_s", time_s), lambda frame: frame.assign(time_s=time_s)
 
 
 def logging_gaps(log: "FlightLog", params: GapParameters = DEFAULT_GAP_PARAMETERS) -> tuple[TimeGap, ...]:
-    """The logging gaps of a read log (the same ones its ``logging_gap`` issues describe)."""
-    return find_gaps(log.messages, log.formats, params, every_record_timed=log.source.format == "tlog")[0]
+    """The logging gaps of a read log (the same ones its ``logging_gap`` issues describe); with the
+    default parameters computed once per log (every segmentation step asks)."""
+    if params == DEFAULT_GAP_PARAMETERS:
+        cached = log.__dict__.get("_logging_gaps")
+        if cached is None:
+            cached = find_gaps(log.tables, log.formats, params, every_record_timed=log.source.format == "tlog")[0]
+            object.__setattr__(log, "_logging_gaps", cached)  # the log is immutable: a memo, as cached_property
+        return cached
+    return find_gaps(log.tables, log.formats, params, every_record_timed=log.source.format == "tlog")[0]
 
 
 def split_at_gaps(time_s: np.ndarray, gaps: tuple[TimeGap, ...]) -> np.ndarray:

@@ -27,12 +27,12 @@ class MessageStats:
 def message_stats(log: FlightLog) -> list[MessageStats]:
     """Per message type, sorted by name."""
     rows = []
-    for name in sorted(log.messages):
-        frame = log.messages[name]
-        n = len(frame)
+    for name in sorted(log.tables):
+        table = log.tables[name]
+        n = len(table)
         first = last = rate = None
-        if n and "time_s" in frame:
-            t = frame["time_s"].to_numpy(dtype=np.float64)
+        if n and "time_s" in table:
+            t = table.numbers("time_s")
             t = t[np.isfinite(t)]
             if t.size:
                 first, last = float(t.min()), float(t.max())
@@ -63,7 +63,7 @@ def log_summary(log: FlightLog) -> dict:
             "end_s": end,
             "duration_s": end - start,
             "message_types": len(log.messages),
-            "records": int(sum(len(f) for f in log.messages.values())),
+            "records": int(sum(len(t) for t in log.tables.values())),
             "params": len(log.params),
         },
         "flights": flights(log),

@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from flightlog.errors import CorruptLogError, UnreadableLogError
 from flightlog.formats import ALWAYS_READ, df_meta
@@ -37,6 +36,7 @@ from flightlog.formats.df_walk import (
 from flightlog.formats.dfformat import FMT_LENGTH, FMT_TYPE, TimeColumn, time_column
 from flightlog.formats.opening import read_parsed
 from flightlog.formats.timecheck import check_times, time_issues
+from flightlog.table import Messages, Table
 from flightlog.log import (
     ISSUE_BAD_FORMAT,
     ISSUE_CORRUPT,
@@ -100,8 +100,8 @@ def parse_dataflash(buffer, *, messages: set[str] | None = None, name: str = "<b
         issues.append(truncated_issue(walk.end_offset, type_id, d.name, d.length, len(buf) - walk.end_offset))
     groups, type_counts = _group_records(rec_off, rec_type, segments)
     wanted = None if messages is None else set(messages) | ALWAYS_READ["dataflash"]
-    frames, formats = _decode(buf, rec_off, rec_type, type_counts, groups, wanted, issues)
-    return ParsedLog(messages=frames, formats=df_meta.with_units(formats, frames), issues=issues,
+    messages, formats = _decode(buf, rec_off, rec_type, type_counts, groups, wanted, issues)
+    return ParsedLog(messages=messages, formats=df_meta.with_units(formats, messages.tables), issues=issues,
                      format="dataflash")
 
 
@@ -286,12 +286,18 @@ class _Group:
 
 
 def _decode(buf, rec_off, rec_type, type_counts, groups, wanted, issues):
-    """Frames (one per message name) and formats of the grouped records."""
+    """Messages (columns and lazy frames, one per message name) and formats of the grouped records."""
     plans, total = _plan_groups(groups, wanted)
     data, rec_group = _copy_rows(buf, rec_off, rec_type, type_counts, plans, total)
     decoded = _decode_groups(data, plans, rec_group, rec_off, issues)
-    frames = {msg_name: _frame_of(msg_name, parts, issues) for msg_name, parts in decoded.items()}
-    return frames, _formats(groups, rec_off)
+    tables, builders = {}, {}
+    for msg_name, parts in decoded.items():
+        if len(parts) == 1:
+            tables[msg_name], builders[msg_name] = parts[0][1].table(), parts[0][1].frame
+        else:  # rare: the union frame is built now (pandas), its table from it
+            frame = _frame_of(msg_name, parts, issues)
+            tables[msg_name], builders[msg_name] = Table.from_frame(frame), (lambda f: lambda: f)(frame)
+    return Messages(tables, builders), _formats(groups, rec_off)
 
 
 def _plan_groups(groups, wanted) -> tuple[list[_Group], int]:
@@ -354,10 +360,11 @@ def _check_times(rec_group, has_time, time_base, times, counts, rec_off, issues)
     issues.extend(time_issues(own, check, offsets))
 
 
-def _frame_of(msg_name: str, parts: list[tuple[np.ndarray, Columns]], issues) -> pd.DataFrame:
-    """One message's frame; the union of its definitions' columns, in file order, if several."""
-    if len(parts) == 1:
-        return parts[0][1].frame()
+def _frame_of(msg_name: str, parts: list[tuple[np.ndarray, Columns]], issues):
+    """The frame of a message defined several ways: the union of its definitions' columns, rows
+    in file order."""
+    import pandas as pd
+
     issues.append(ParseIssue(ISSUE_NOTE, None, 0,
                              f"{msg_name} is defined {len(parts)} different ways in this log; "
                              f"its frame holds the union of their columns"))

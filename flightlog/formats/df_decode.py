@@ -6,9 +6,11 @@ scaled characters ``c C e E L`` as ``raw / (1 / scale)`` in float64, strings dec
 (falling back to ISO-8859-1) and *then* cut at the first NUL, ``FILE``'s ``Z`` column as the raw
 64 bytes, ``a`` as an int16 array of 32 per row.
 
-Columns come out as pandas blocks (:class:`Columns`): back-to-back fields of one storage dtype
-form one 2-D block (a strided view of the copied rows, or one float64 array when scaled), so a
-frame is built from a few ready blocks instead of column by column.
+Columns come out as blocks (:class:`Columns`): back-to-back fields of one storage dtype form
+one 2-D block (a strided view of the copied rows, or one float64 array when scaled), so a frame
+is built from a few ready blocks instead of column by column. The numpy columns
+(:meth:`Columns.table`) need no pandas; the DataFrame (:meth:`Columns.frame`) imports it, when
+a user first asks for the frame.
 """
 
 from __future__ import annotations
@@ -16,28 +18,35 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import numpy as np
-import pandas as pd
+import functools
 
-try:  # pandas' own string storage when available
-    import pyarrow as _pa
-except ImportError:  # pragma: no cover - pyarrow is installed with the test extras
-    _pa = None
+import numpy as np
 
 from flightlog.formats.df_meta import Definition
 from flightlog.formats.df_walk import distinct_rows
 from flightlog.formats.dfformat import SCALE, STORAGE, STRING_CHARS
+from flightlog.table import Table
 
-_STR_DTYPE = pd.StringDtype("pyarrow", na_value=np.nan) if _pa is not None else None
 
-try:  # pandas >= 3: a DataFrame from ready blocks, without per-column checks
-    from pandas.api.internals import create_dataframe_from_blocks as _create_from_blocks
-except ImportError:  # pragma: no cover - older pandas builds frames from a dict
-    _create_from_blocks = None
-if _pa is None:  # pragma: no cover - object columns of str: let pandas infer their dtype
-    _create_from_blocks = None
-#: dtype pandas gives an Index of column labels (str with pandas >= 3, else object)
-_LABEL_DTYPE = pd.Index(["TimeUS"]).dtype
+@functools.lru_cache(maxsize=1)
+def _pandas():
+    """(pandas, pyarrow or None, the str dtype or None, the block constructor or None, the
+    labels' Index dtype), imported on first use: only building a DataFrame needs them."""
+    import pandas as pd
+
+    try:  # pandas' own string storage when available
+        import pyarrow as pa
+    except ImportError:  # pragma: no cover - pyarrow is installed with the test extras
+        pa = None
+    str_dtype = pd.StringDtype("pyarrow", na_value=np.nan) if pa is not None else None
+    try:  # pandas >= 3: a DataFrame from ready blocks, without per-column checks
+        from pandas.api.internals import create_dataframe_from_blocks as from_blocks
+    except ImportError:  # pragma: no cover - older pandas builds frames from a dict
+        from_blocks = None
+    if pa is None:  # pragma: no cover - object columns of str: let pandas infer their dtype
+        from_blocks = None
+    # dtype pandas gives an Index of column labels (str with pandas >= 3, else object)
+    return pd, pa, str_dtype, from_blocks, pd.Index(["TimeUS"]).dtype
 
 
 def field_layout(fmt: str) -> tuple[np.ndarray, np.ndarray]:
@@ -86,21 +95,43 @@ def _decode_text(value: bytes) -> str:
     return text if cut < 0 else text[:cut]
 
 
-def _decode_strings(field: np.ndarray, raw: np.ndarray):
+class Strings:
+    """A string column: its distinct values (in order of first occurrence) and each row's code."""
+
+    __slots__ = ("distinct", "codes", "_values")
+
+    def __init__(self, distinct: list[str], codes: np.ndarray):
+        self.distinct = distinct
+        self.codes = codes
+        self._values = None
+
+    @property
+    def values(self) -> np.ndarray:
+        """Object array of ``str``, one per row."""
+        if self._values is None:
+            table = np.empty(len(self.distinct), dtype=object)
+            table[:] = self.distinct
+            self._values = table[self.codes]
+        return self._values
+
+    def pandas(self):
+        """With pyarrow, a pandas ``str`` array made by one arrow ``take`` (pandas would otherwise
+        re-infer every element of an object array); without it, the object array of str."""
+        _, pa, str_dtype, _, _ = _pandas()
+        if pa is None:  # pragma: no cover
+            return self.values
+        pd = _pandas()[0]
+        taken = pa.array(self.distinct, type=pa.string()).take(pa.array(self.codes))
+        return pd.array(taken, dtype=str_dtype)
+
+
+def _decode_strings(field: np.ndarray, raw: np.ndarray) -> Strings:
     """String column: each distinct byte string decoded once, then mapped back.
 
     ``field`` is the (strided) ``S<w>`` column, ``raw`` the same bytes as a 2-D uint8 view.
-    With pyarrow, a pandas ``str`` array made by one arrow ``take`` (pandas would otherwise
-    re-infer every element of an object array); without it, an object array of str.
     """
     codes, firsts = distinct_rows(raw)
-    decoded = [_decode_text(v) for v in field[firsts].tolist()]
-    if _pa is not None:
-        taken = _pa.array(decoded, type=_pa.string()).take(_pa.array(codes))
-        return pd.array(taken, dtype=_STR_DTYPE)
-    table = np.empty(len(decoded), dtype=object)
-    table[:] = decoded
-    return table[codes]
+    return Strings([_decode_text(v) for v in field[firsts].tolist()], codes)
 
 
 def _raw_bytes(raw: np.ndarray) -> np.ndarray:
@@ -235,18 +266,31 @@ class Columns:
             self.add((label,), values)
 
     def __getitem__(self, label: str):
+        """Column ``label`` as numpy (strings: an object array of str)."""
         if label in self._replaced:
             return self._replaced[label]
         b, i = self._where[label]
         values = self.blocks[b][0]
-        return values[i] if isinstance(values, np.ndarray) else values
+        return values.values if isinstance(values, Strings) else values[i]
 
-    def frame(self) -> pd.DataFrame:
+    def table(self) -> Table:
+        """These columns as numpy arrays (what the frame's ``to_numpy()`` gives per column)."""
+        return Table({label: self[label] for label in self.labels}, self.n)
+
+    def _pandas_column(self, label: str):
+        if label in self._replaced:
+            return self._replaced[label]
+        b, i = self._where[label]
+        values = self.blocks[b][0]
+        return values.pandas() if isinstance(values, Strings) else values[i]
+
+    def frame(self):
         """The DataFrame of these columns (no copy), built from the blocks directly."""
-        if _create_from_blocks is None or self._replaced:
-            return pd.DataFrame({label: self[label] for label in self.labels}, copy=False)
-        labels = pd.Index(self.labels, dtype=_LABEL_DTYPE)
-        return _create_from_blocks(self.blocks, pd.RangeIndex(self.n), labels)
+        pd, _, _, from_blocks, label_dtype = _pandas()
+        if from_blocks is None or self._replaced:
+            return pd.DataFrame({label: self._pandas_column(label) for label in self.labels}, copy=False)
+        blocks = [(v.pandas() if isinstance(v, Strings) else v, p) for v, p in self.blocks]
+        return from_blocks(blocks, pd.RangeIndex(self.n), pd.Index(self.labels, dtype=label_dtype))
 
 
 def _run_values(raw_rows: np.ndarray, run: Run, scaled: np.ndarray):

@@ -13,7 +13,6 @@ from dataclasses import dataclass, replace
 from typing import Mapping
 
 import numpy as np
-import pandas as pd
 
 from flightlog.formats.df_walk import take
 from flightlog.formats.dfformat import FMT_COLUMNS, FMT_FORMAT, FMT_LENGTH, FMT_TYPE, STORAGE
@@ -164,7 +163,7 @@ def _integer(value: object) -> int | None:
     return None
 
 
-def unit_tables(frames: Mapping[str, pd.DataFrame]) -> tuple[dict[str, str], dict[str, float]]:
+def unit_tables(frames: Mapping) -> tuple[dict[str, str], dict[str, float]]:
     """UNIT id -> label and MULT id -> multiplier (finite, as logged) from a log's frames.
 
     Rows whose id is no character, whose label is no string or whose multiplier is not a finite
@@ -188,7 +187,7 @@ def unit_tables(frames: Mapping[str, pd.DataFrame]) -> tuple[dict[str, str], dic
     return labels, mults
 
 
-def _fmtu_ids(frames: Mapping[str, pd.DataFrame]) -> dict[int, tuple[str, str]]:
+def _fmtu_ids(frames: Mapping) -> dict[int, tuple[str, str]]:
     """Type id -> (UnitIds, MultIds) of the last usable FMTU row for that type."""
     fmtu = frames.get("FMTU")
     if fmtu is None or not {"FmtType", "UnitIds"} <= set(fmtu.columns):
@@ -204,7 +203,7 @@ def _fmtu_ids(frames: Mapping[str, pd.DataFrame]) -> dict[int, tuple[str, str]]:
     return out
 
 
-def with_units(formats: Mapping[str, MessageFormat], frames: Mapping[str, pd.DataFrame]) -> dict[str, MessageFormat]:
+def with_units(formats: Mapping[str, MessageFormat], frames: Mapping) -> dict[str, MessageFormat]:
     """``formats`` with units, multipliers and instance column filled from the log's FMTU rows
     (UnitIds / MultIds per column, looked up in UNIT and MULT; multipliers rounded as pymavlink
     does). Formats of types without an FMTU row are returned unchanged."""

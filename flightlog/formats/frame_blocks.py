@@ -6,21 +6,26 @@ large arrays (one row of values per column), so :func:`frame_of` hands pandas th
 2-D blocks (views) instead; every other column goes through pandas' own inference, one column at
 a time, so dtypes and values are exactly those of the dict constructor
 (``tests/test_native_kernels.py`` checks it on every real log). Without pandas' block API
-(pandas < 3) it is the dict constructor.
+(pandas < 3) it is the dict constructor. pandas is imported when the first frame is built.
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
-import pandas as pd
 
-try:  # pandas >= 3: a DataFrame from ready blocks, without per-column checks
-    from pandas.api.internals import create_dataframe_from_blocks as _from_blocks
-except ImportError:  # pragma: no cover - older pandas
-    _from_blocks = None
 
-#: dtype pandas gives an Index of column labels (str with pandas >= 3, else object)
-_LABEL_DTYPE = pd.Index(["time_s"]).dtype
+@functools.lru_cache(maxsize=1)
+def _pandas():
+    """(pandas, the block constructor or None, the dtype pandas gives an Index of labels)."""
+    import pandas as pd
+
+    try:  # pandas >= 3: a DataFrame from ready blocks, without per-column checks
+        from pandas.api.internals import create_dataframe_from_blocks as from_blocks
+    except ImportError:  # pragma: no cover - older pandas
+        from_blocks = None
+    return pd, from_blocks, pd.Index(["time_s"]).dtype
 
 
 def _root(array: np.ndarray) -> np.ndarray:
@@ -52,7 +57,7 @@ def _runs(arrays: list, n: int) -> list[tuple[list[int], list[np.ndarray]]]:
     return runs
 
 
-def frame_of(columns: dict[str, object], n: int) -> pd.DataFrame:
+def frame_of(columns: dict[str, object], n: int):
     """The DataFrame ``pd.DataFrame(columns, index=pd.RangeIndex(n))`` would give.
 
     Parameters
@@ -62,6 +67,7 @@ def frame_of(columns: dict[str, object], n: int) -> pd.DataFrame:
     n : int
         Rows.
     """
+    pd, _from_blocks, label_dtype = _pandas()
     index = pd.RangeIndex(n)
     if _from_blocks is None or not columns or any(len(v) != n for v in columns.values()):
         return pd.DataFrame(columns, index=index)
@@ -78,4 +84,4 @@ def frame_of(columns: dict[str, object], n: int) -> pd.DataFrame:
         if isinstance(inferred, pd.arrays.NumpyExtensionArray):
             inferred = np.asarray(inferred).reshape(1, n)
         blocks.append((inferred, np.asarray(positions, dtype=np.intp)))
-    return _from_blocks(blocks, index, pd.Index(labels, dtype=_LABEL_DTYPE))
+    return _from_blocks(blocks, index, pd.Index(labels, dtype=label_dtype))

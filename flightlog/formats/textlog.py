@@ -32,7 +32,6 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from flightlog.formats import ALWAYS_READ
 from flightlog.formats.df_meta import with_units
@@ -49,6 +48,7 @@ from flightlog.formats.frame_blocks import frame_of
 from flightlog.formats.opening import read_parsed
 from flightlog.formats.text_kernels import column_bounds, column_ok, group_keys, parse_numbers, scan_lines
 from flightlog.formats.timecheck import check_times, time_issues
+from flightlog.table import Messages, Table
 from flightlog.log import (
     ISSUE_BAD_FORMAT,
     ISSUE_BAD_LINE,
@@ -429,7 +429,7 @@ def parse_textlog(data: bytes, *, messages: set[str] | None = None, name: str = 
         issues.append(ParseIssue(ISSUE_TIME, None, 0, "no record carries a time (TimeUS, TimeMS, GPS T or GPS Time); "
                                  "time_s is NaN"))
     frames = _frames(parts, timed)
-    result_formats = _message_formats(formats, frames)
+    result_formats = _message_formats(formats, frames.tables)
     _summarise(issues, lines.issues, unknown, extra)
     return ParsedLog(messages=frames, formats=result_formats, issues=issues, format="text", preamble=preamble)
 
@@ -640,20 +640,32 @@ def _same_layout(pieces) -> bool:
     return all(item == labels[0] for item in labels)
 
 
-def _frames(parts, timed) -> dict[str, pd.DataFrame]:
-    """One DataFrame per name (format versions concatenated), ``time_s`` last."""
-    frames: dict[str, pd.DataFrame] = {}
+def _frames(parts, timed) -> Messages:
+    """One message per name (format versions concatenated), ``time_s`` last: its numpy table,
+    and its DataFrame built on first access."""
+    tables, builders = {}, {}
     for name, pieces in parts.items():
         own = np.concatenate([o for o, _ in pieces]) if len(pieces) > 1 else pieces[0][0]
         if len(pieces) == 1 or _same_layout(pieces):
             values_of = {label: np.concatenate([v[label] for _, v in pieces]) if len(pieces) > 1 else values
                          for label, values in pieces[0][1].items()}
-            frame = frame_of({**values_of, "time_s": _time_of(own, timed)}, own.size)
-        else:
-            frame = pd.concat([pd.DataFrame(v, index=pd.RangeIndex(o.size)) for o, v in pieces], ignore_index=True)
-            frame["time_s"] = _time_of(own, timed)
-        frames[name] = frame
-    return frames
+            columns = {**values_of, "time_s": _time_of(own, timed)}
+            tables[name] = Table.like_frame(columns, own.size)
+            builders[name] = (lambda c, n: lambda: frame_of(c, n))(columns, own.size)
+        else:  # versions with different columns: pandas' concat decides the union's dtypes
+            labels = list(dict.fromkeys(label for _, v in pieces for label in v if label != "time_s"))
+            builder = (lambda p, t: lambda: _concat(p, t))(pieces, _time_of(own, timed))
+            tables[name] = Table.from_builder([*labels, "time_s"], own.size, builder)
+            builders[name] = builder
+    return Messages(tables, builders)
+
+
+def _concat(pieces, time_s: np.ndarray):
+    import pandas as pd
+
+    frame = pd.concat([pd.DataFrame(v, index=pd.RangeIndex(o.size)) for o, v in pieces], ignore_index=True)
+    frame["time_s"] = time_s
+    return frame
 
 
 def _define(values: list[str], versions: dict[str, int], offset: int, length: int,

@@ -32,6 +32,7 @@ from flightlog.formats.frame_blocks import frame_of
 from flightlog.formats.opening import read_parsed
 from flightlog.formats.timecheck import check_times, time_issues
 from flightlog.formats.tlog_kernels import _rows, entry_fields, frame, group_payloads, ids_present
+from flightlog.table import Messages, Table
 from flightlog.log import (
     ISSUE_BAD_PACKET,
     ISSUE_CORRUPT,
@@ -359,7 +360,9 @@ def parse_tlog(data: bytes, *, messages: set[str] | None = None, name: str = "<b
             length=0, units=layout.units, multipliers=(), instance_column=layout.instance_field,
         )
     _add_time(per_name, ok_of, clocks, issues)
-    frames = {name: frame_of(cols, len(cols["timestamp"])) for name, cols in per_name.items()}
+    frames = Messages({name: Table.like_frame(cols, len(cols["timestamp"])) for name, cols in per_name.items()},
+                      {name: (lambda c: lambda: frame_of(c, len(c["timestamp"])))(cols)
+                       for name, cols in per_name.items()})
     if not starts.size and buf.size:
         issues.append(ParseIssue(ISSUE_NOTE, None, 0, "no MAVLink packet found"))
     return ParsedLog(messages=frames, formats=formats, issues=issues, format="tlog")
