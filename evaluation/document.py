@@ -11,14 +11,16 @@ reports can plot exactly the samples that were measured.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import TYPE_CHECKING, Iterable, Sequence
 
 import numpy as np
-import pandas as pd
 
 from dataclasses import replace
 
 from flightlog.errors import MissingMessageError, UsageError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 from flightlog.evaluation.flags import Flag, sort_flags
 from flightlog.evaluation.metrics import (DEFAULT_METRIC_PARAMETERS, AxisMetrics, MetricParameters, mean_abs_actual,
                                           window_metrics)
@@ -130,8 +132,10 @@ class Evaluation:
                 "flights": [f.to_dict() for f in self.flights], "flags": [f.to_dict() for f in self.flags],
                 "issues": issues}
 
-    def to_frame(self) -> pd.DataFrame:
+    def to_frame(self) -> "pd.DataFrame":
         """One row per flight, phase and axis with every metric (long format)."""
+        import pandas as pd
+
         rows = []
         for f in self.flights:
             for pe in f.phases:

@@ -3,7 +3,7 @@
 Every message of every real log (and of damaged copies, and of a time-windowed read) has a
 :class:`~flightlog.table.Table` whose columns are exactly what ``frame[column].to_numpy()`` of
 its DataFrame gives (labels, order, dtype, values); frames are built only when asked for;
-``flightlog.read`` and ``flightlog info`` load neither pandas nor numba.
+``flightlog.read``, ``flightlog info`` and ``flightlog metrics`` load neither pandas nor numba.
 """
 
 from __future__ import annotations
@@ -131,10 +131,10 @@ def _one_of_each_format() -> list[Path]:
 
 
 @pytest.mark.parametrize("path", _one_of_each_format(), ids=lambda p: p.name)
-def test_flightlog_info_loads_no_pandas_nor_numba(path):
+def test_flightlog_info_and_metrics_load_no_pandas_nor_numba(path):
     if not path.exists():
         pytest.skip("no log")
-    body = ("from flightlog.app.cli import main\n"
-            f"with contextlib.redirect_stdout(io.StringIO()):\n    main(['info', {str(path)!r}])\n"
-            f"with contextlib.redirect_stdout(io.StringIO()):\n    main(['info', '--json', {str(path)!r}])")
+    body = "from flightlog.app.cli import main\n" + "".join(
+        f"with contextlib.redirect_stdout(io.StringIO()):\n    main({argv!r})\n"
+        for argv in (["info", str(path)], ["info", "--json", str(path)], ["metrics", str(path)]))
     assert _loaded_after(body) == []
