@@ -62,22 +62,33 @@ def settle(path: Path) -> None:
     os.utime(path, (past, past))
 
 
-def our_reader():
+def our_reader(frames: bool = True):
+    """(label, reader): ``flightlog.read``, then (``frames``) every message's DataFrame built, as
+    a user touching every frame pays; without ``frames`` the read alone (the numpy tables every
+    command works on; frames are built on first access)."""
     try:
         import flightlog.assemble  # noqa: F401
 
         from flightlog import read
-
-        return "flightlog.read", read
     except ImportError:
         from flightlog.formats.dataflash import read_dataflash
 
         return "flightlog.formats.dataflash.read_dataflash (flightlog.assemble missing)", read_dataflash
+    if not frames:
+        return "flightlog.read (numpy tables; no DataFrame built)", read
+
+    def read_with_frames(path):
+        log = read(path)
+        for name in log.messages:
+            log.messages[name]  # noqa: B018 - built now
+        return log
+
+    return "flightlog.read + every message's DataFrame built", read_with_frames
 
 
-def time_ours(path: Path, repeat: int) -> tuple[str, float, float, float, int, float]:
+def time_ours(path: Path, repeat: int, frames: bool = True) -> tuple[str, float, float, float, int, float]:
     """(label, warm-up s, best wall s, best CPU s, rows, median wall s)."""
-    label, reader = our_reader()
+    label, reader = our_reader(frames)
     t0 = time.perf_counter()
     reader(WARMUP_LOG if WARMUP_LOG.exists() else path)
     cold = time.perf_counter() - t0
@@ -230,6 +241,9 @@ def main(argv=None) -> int:
         print(f"  live file (modified just now; mapped too), best of {args.repeat}: {live:.4f} s wall; "
               f"{live_cpu:.4f} s CPU; median {live_median:.4f} s wall")
         settle(path)
+        tables_label, _, tables, tables_cpu, _, tables_median = time_ours(path, args.repeat, frames=False)
+        print(f"  {tables_label}, best of {args.repeat}: {tables:.4f} s wall; {tables_cpu:.4f} s CPU; "
+              f"median {tables_median:.4f} s wall")
         if not args.skip_pymavlink:
             baselines = (("(a) pymavlink DFReader_binary + recv_msg loop (messages unpacked, values not accessed)", False),
                          ("(b) pymavlink DFReader_binary + recv_msg + m.to_dict() (every field's value accessed)", True))
@@ -240,7 +254,8 @@ def main(argv=None) -> int:
                       f"({pm_count} messages)")
                 print(f"  ratio ours vs {title[:3]}: {pm_s / best:.0f}x wall, {pm_cpu / best_cpu:.0f}x CPU time "
                       f"(CPU time is the fairer figure on a shared machine); {pm_s / median:.0f}x against our median;"
-                      f" live file {pm_s / live:.0f}x wall, {pm_cpu / live_cpu:.0f}x CPU")
+                      f" live file {pm_s / live:.0f}x wall, {pm_cpu / live_cpu:.0f}x CPU;"
+                      f" read without frames {pm_s / tables:.0f}x wall, {pm_cpu / tables_cpu:.0f}x CPU")
         peak = tracemalloc_peak(path)
         print(f"memory: tracemalloc peak {peak / 1e6:.1f} MB = {peak / size:.2f} x file size")
         info = fresh_process(path)

@@ -6,8 +6,8 @@ text log's lines repeated to 20 MB; the largest tlog repeated to 20 MB, entries 
 
 pymavlink is timed the way users read a log: a ``recv_msg()`` loop touching every field of every
 message (``to_dict()``), since pymavlink's text reader converts values only on access. Ours is
-``flightlog.formats`` ``parse_textlog`` / ``parse_tlog`` on the file's bytes (every message into
-DataFrames), warm (kernels loaded, dialect tables built). Each round times pymavlink once and
+``flightlog.formats`` ``parse_textlog`` / ``parse_tlog`` on the file's bytes, then every
+message's DataFrame built (frames are built on first access), warm (kernels loaded, dialect tables built). Each round times pymavlink once and
 ours three times (best of three) back to back, so both see the same machine load; the ratio
 per round is pymavlink / ours, and the median and range over the rounds are printed. Times are
 CPU seconds of this process (``time.process_time``).
@@ -55,7 +55,9 @@ def _ours_seconds(path: Path, data: bytes) -> float:
     best = float("inf")
     for _ in range(3):
         start = time.process_time()
-        parse(data)
+        parsed = parse(data)
+        for name in parsed.messages:  # every message's DataFrame (built on first access)
+            parsed.messages[name]  # noqa: B018
         best = min(best, time.process_time() - start)
     return best
 
