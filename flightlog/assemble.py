@@ -186,18 +186,19 @@ def _factorize(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(codes, distinct values in order of first occurrence) of a column; missing (None, NaN):
     code -1 (as ``pd.factorize``)."""
     index: dict = {}
-    codes = np.empty(len(values), dtype=np.int64)
+    get = index.get
+    codes = [0] * len(values)
     for i, value in enumerate(values.tolist()):
-        if value is None or (isinstance(value, float) and value != value):
-            codes[i] = -1
-            continue
-        code = index.get(value)
+        code = get(value)
         if code is None:
-            code = index[value] = len(index)
+            if value is None or value != value:  # missing (NaN is never found: it equals nothing)
+                code = -1
+            else:
+                code = index[value] = len(index)
         codes[i] = code
     distinct = np.empty(len(index), dtype=object)
     distinct[:] = list(index)
-    return codes, distinct
+    return np.array(codes, dtype=np.int64), distinct
 
 
 def _finite_items(table: Table, row: int) -> dict:

@@ -138,7 +138,14 @@ def _timed_stamps(tables: Mapping[str, Table], formats: Mapping[str, "MessageFor
 
 def record_interval_s(stamps: np.ndarray) -> float:
     """99th percentile of the positive steps between sorted stamps (NaN with fewer than two)."""
-    steps = np.diff(np.unique(stamps))
+    t = np.asarray(stamps, dtype=np.float64)
+    if np.isfinite(t).all() and (t[1:] >= t[:-1]).all():
+        # sorted and finite (what find_gaps passes): the steps between distinct stamps are the
+        # positive steps, without np.unique sorting the stamps once more
+        steps = np.diff(t)
+        steps = steps[steps > 0]
+    else:
+        steps = np.diff(np.unique(t))
     return float(np.percentile(steps, 99)) if steps.size else float("nan")
 
 
