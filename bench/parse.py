@@ -5,7 +5,7 @@ cut off first so the joins are clean) in a temporary directory, then in one run:
 
 * times ``flightlog.read`` (every message into DataFrames; ``read_dataflash`` when
   ``flightlog.assemble`` does not exist yet), best of N, after one warm-up read of a small real
-  log (numba loads its cached machine code there; the cold first call is timed separately);
+  log (first calls: imports, the kernels' shared library; the cold first call is timed separately);
 * times two pymavlink baselines over the whole file (once each: slow): (a) ``DFReader_binary`` +
   a ``recv_msg()`` loop (messages unpacked, no value accessed) and (b) the same loop calling
   ``m.to_dict()`` on every message (every field's value accessed: the same data as our frames);
@@ -267,7 +267,7 @@ def main(argv=None) -> int:
             print(f"        peak anonymous RSS growth (sampled from outside every ~0.5 ms) {anon / 1e6:.1f} MB = "
                   f"{anon / size:.2f} x file size (the memory the read allocates; the file's pages are page cache)")
             print(f"fresh process: import {info['import_s']:.2f} s, first read of {WARMUP_LOG.name} "
-                  f"{info['first_read_s']:.2f} s (numba loads its cached kernels; compiles them if no cache)")
+                  f"{info['first_read_s']:.2f} s (first calls: the rest of the imports, the C kernels' library)")
     return 0
 
 

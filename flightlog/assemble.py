@@ -107,7 +107,7 @@ def assemble(parsed: ParsedLog, source: SourceInfo, *, messages: Iterable[str] |
         kept = _rows_in(kept, start_s, end_s)
         meta = _meta_in(meta, start_s, end_s)
 
-    return FlightLog(
+    log = FlightLog(
         messages=kept,
         formats=dict(parsed.formats),
         source=source,
@@ -121,6 +121,11 @@ def assemble(parsed: ParsedLog, source: SourceInfo, *, messages: Iterable[str] |
         vehicle=meta["vehicle"],
         firmware=meta["firmware"],
     )
+    if messages is None and time_range is None:
+        # the log's own logging gaps are these: moving untimed records (resume_untimed) changes
+        # no stamp find_gaps counts, so timegaps.logging_gaps(log) need not find them again
+        object.__setattr__(log, "_logging_gaps", gaps)
+    return log
 
 
 # --------------------------------------------------------------------------- selection

@@ -138,3 +138,14 @@ def test_flightlog_info_and_metrics_load_no_pandas_nor_numba(path):
         f"with contextlib.redirect_stdout(io.StringIO()):\n    main({argv!r})\n"
         for argv in (["info", str(path)], ["info", "--json", str(path)], ["metrics", str(path)]))
     assert _loaded_after(body) == []
+
+
+@pytest.mark.parametrize("path", LOGS or [pytest.param(None, marks=pytest.mark.skip("no real logs"))],
+                         ids=lambda p: getattr(p, "name", "none"))
+def test_the_gaps_the_read_found_are_the_logs_own(path):
+    # assemble hands its logging gaps to the log: they must be what the log's tables give
+    from flightlog.timegaps import find_gaps, logging_gaps
+
+    log = flightlog.read(path)
+    fresh = find_gaps(log.tables, log.formats, every_record_timed=log.source.format == "tlog")[0]
+    assert logging_gaps(log) == fresh

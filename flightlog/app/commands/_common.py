@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 from flightlog.errors import FlightLogError, UsageError
@@ -46,6 +45,8 @@ def _existing_ancestor(path: Path) -> Path:
 
 def _probe_folder(folder: Path, flag: str, target: Path) -> None:
     """Raise unless a new file can be created in ``folder`` (tried with a temporary file)."""
+    import tempfile  # here, not at import: every command's start-up would pay for it (and shutil's)
+
     if not folder.is_dir():
         raise FlightLogError(f"{flag} {target}: {folder} is not a folder")
     try:
