@@ -122,10 +122,14 @@ def as_frame_column(values) -> np.ndarray:
     if values.dtype.kind != "O" or values.size == 0:
         return values
     items = values.tolist()
-    missing = [v is None or (isinstance(v, float) and v != v) for v in items]
-    if not all(m or isinstance(v, str) for v, m in zip(items, missing)) or all(missing):
+    kinds = set(map(type, items))  # one pass at C speed; the per-value test below is rare
+    text = {k for k in kinds if issubclass(k, str)}
+    if not text or kinds == text:  # no text (kept as is), or text only (no value missing)
         return values
-    if not any(missing):
+    if kinds - text - {float, type(None)}:  # text mixed with other values: kept as is
+        return values
+    missing = [v is None or (isinstance(v, float) and v != v) for v in items]
+    if not all(m or isinstance(v, str) for v, m in zip(items, missing)):  # a number among the text
         return values
     out = values.copy()
     out[np.array(missing)] = np.nan
