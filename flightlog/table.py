@@ -121,6 +121,9 @@ def as_frame_column(values) -> np.ndarray:
         return values.astype(object)
     if values.dtype.kind != "O" or values.size == 0:
         return values
+    first = values[0]
+    if not (isinstance(first, str) or first is None or (isinstance(first, float) and first != first)):
+        return values  # a value that is neither text nor missing: never text (arrays, bytes, numbers)
     items = values.tolist()
     kinds = set(map(type, items))  # one pass at C speed; the per-value test below is rare
     text = {k for k in kinds if issubclass(k, str)}
