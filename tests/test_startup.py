@@ -58,3 +58,31 @@ def test_unknown_attribute_is_an_attribute_error():
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         flightlog.nope  # noqa: B018
     assert {"read", "FlightLog", "ParseIssue", "UsageError"} <= set(dir(flightlog))
+
+
+def test_a_subcommand_builds_only_its_own_parser():
+    # `flightlog info ...` needs the info parser alone; `flightlog --help` lists every command
+    probe = ("import contextlib, io, json, sys\nfrom flightlog.app.cli import main\n"
+             "with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):\n"
+             "    main({argv!r})\n"
+             "print(json.dumps(sorted(m.rsplit('.', 1)[1] for m in sys.modules "
+             "if m.startswith('flightlog.app.commands.') and m != 'flightlog.app.commands._common')))")
+
+    def loaded(argv):
+        out = subprocess.run([sys.executable, "-c", probe.format(argv=argv)], cwd=str(REPO), capture_output=True,
+                             text=True, check=True)
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    assert loaded(["info", "--help"]) == ["info"]
+    assert loaded(["report", "--help"]) == ["report"]
+    everything = loaded(["--help"])
+    assert {"info", "metrics", "report", "replay", "batch"} <= set(everything)
+    assert loaded(["nope"]) == everything  # an unknown command: the full parser says what exists
+
+
+def test_the_top_level_help_still_lists_every_command(capsys):
+    from flightlog.app.cli import COMMANDS, main
+
+    assert main(["--help"]) == 0
+    shown = capsys.readouterr().out
+    assert all(name in shown for name in COMMANDS)

@@ -33,12 +33,15 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The command line's parser: every subcommand, or (``command``, one of :data:`COMMANDS`) only
+    that one, which is all a command line that runs it needs (argparse formats every argument
+    it adds: building the other subcommands' parsers is a measurable share of a short command)."""
     parser = _Parser(prog="flightlog", description="ArduPilot flight logs into controller-tracking evidence.")
     parser.add_argument("--version", action="version", version=f"flightlog {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logging")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in COMMANDS:
+    for name in (command,) if command in COMMANDS else COMMANDS:
         try:
             module = importlib.import_module(f"flightlog.app.commands.{name}")
         except ModuleNotFoundError as exc:
@@ -49,13 +52,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _command(argv: list[str]) -> str | None:
+    """The subcommand a command line runs: its first word, when no top-level option (``-h``,
+    ``--version``, anything unknown) comes before it; else None (every subcommand is built)."""
+    if argv and not argv[0].startswith("-") and argv[0] in COMMANDS:
+        return argv[0]
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]  # accepted anywhere on the line
     logging.basicConfig(level=logging.DEBUG if debug else logging.WARNING, format="flightlog: %(message)s")
     try:
-        parser = build_parser()
+        parser = build_parser(_command(argv))
         args = parser.parse_args(argv)
         if not getattr(args, "command", None):
             parser.print_help(sys.stderr)
