@@ -30,7 +30,7 @@ SAMPLE = fileio.Path(__file__).resolve().parents[1] / "sample_logs" / "sample_co
 
 
 def _old(path):
-    """Make ``path`` look settled (not modified within the live window): it is then mapped."""
+    """Make ``path`` look settled (modified an hour ago), as a log on disk usually is."""
     past = time.time() - 3600
     os.utime(path, (past, past))
     return path
