@@ -13,8 +13,8 @@ from dataclasses import dataclass, replace
 from typing import Mapping
 
 import numpy as np
-import pandas as pd
 
+from flightlog.formats.df_walk import take
 from flightlog.formats.dfformat import FMT_COLUMNS, FMT_FORMAT, FMT_LENGTH, FMT_TYPE, STORAGE
 from flightlog.log import MessageFormat
 
@@ -62,7 +62,7 @@ class Definition:
 def definition_problem(type_id: int, length: int, fmt: str) -> str:
     """Why records with this FMT cannot be decoded ('' when they can).
 
-    Must agree with ``df_walk._format_length`` (which decides the same on raw bytes).
+    Must agree with the walk's ``format_length`` (``_dfwalk.c``) (which decides the same on raw bytes).
     """
     bad = sorted({c for c in fmt if c not in STORAGE})
     if bad:
@@ -89,8 +89,7 @@ def distinct_fmt_records(buf: np.ndarray, offsets: np.ndarray) -> tuple[list[Def
     """
     if len(offsets) == 0:
         return [], np.zeros(0, dtype=np.intp)
-    idx = offsets[:, None] + np.arange(3, FMT_LENGTH)[None, :]
-    payloads = np.ascontiguousarray(buf[idx])
+    payloads = take(buf, np.asarray(offsets, dtype=np.int64) + 3, FMT_LENGTH - 3)  # guarded: buf may be a map
     distinct, inverse = np.unique(payloads.view(f"V{FMT_LENGTH - 3}").ravel(), return_inverse=True)
     rows = distinct.view(np.uint8).reshape(len(distinct), FMT_LENGTH - 3).view(FMT_PAYLOAD).ravel()
     parsed: list[Definition] = []
@@ -164,7 +163,7 @@ def _integer(value: object) -> int | None:
     return None
 
 
-def unit_tables(frames: Mapping[str, pd.DataFrame]) -> tuple[dict[str, str], dict[str, float]]:
+def unit_tables(frames: Mapping) -> tuple[dict[str, str], dict[str, float]]:
     """UNIT id -> label and MULT id -> multiplier (finite, as logged) from a log's frames.
 
     Rows whose id is no character, whose label is no string or whose multiplier is not a finite
@@ -188,7 +187,7 @@ def unit_tables(frames: Mapping[str, pd.DataFrame]) -> tuple[dict[str, str], dic
     return labels, mults
 
 
-def _fmtu_ids(frames: Mapping[str, pd.DataFrame]) -> dict[int, tuple[str, str]]:
+def _fmtu_ids(frames: Mapping) -> dict[int, tuple[str, str]]:
     """Type id -> (UnitIds, MultIds) of the last usable FMTU row for that type."""
     fmtu = frames.get("FMTU")
     if fmtu is None or not {"FmtType", "UnitIds"} <= set(fmtu.columns):
@@ -204,7 +203,7 @@ def _fmtu_ids(frames: Mapping[str, pd.DataFrame]) -> dict[int, tuple[str, str]]:
     return out
 
 
-def with_units(formats: Mapping[str, MessageFormat], frames: Mapping[str, pd.DataFrame]) -> dict[str, MessageFormat]:
+def with_units(formats: Mapping[str, MessageFormat], frames: Mapping) -> dict[str, MessageFormat]:
     """``formats`` with units, multipliers and instance column filled from the log's FMTU rows
     (UnitIds / MultIds per column, looked up in UNIT and MULT; multipliers rounded as pymavlink
     does). Formats of types without an FMTU row are returned unchanged."""
