@@ -5,7 +5,7 @@ cut off first so the joins are clean) in a temporary directory, then in one run:
 
 * times ``flightlog.read`` (every message into DataFrames; ``read_dataflash`` when
   ``flightlog.assemble`` does not exist yet), best of N, after one warm-up read of a small real
-  log (numba loads its cached machine code there; the cold first call is timed separately);
+  log (first calls: imports, the kernels' shared library; the cold first call is timed separately);
 * times two pymavlink baselines over the whole file (once each: slow): (a) ``DFReader_binary`` +
   a ``recv_msg()`` loop (messages unpacked, no value accessed) and (b) the same loop calling
   ``m.to_dict()`` on every message (every field's value accessed: the same data as our frames);
@@ -62,22 +62,33 @@ def settle(path: Path) -> None:
     os.utime(path, (past, past))
 
 
-def our_reader():
+def our_reader(frames: bool = True):
+    """(label, reader): ``flightlog.read``, then (``frames``) every message's DataFrame built, as
+    a user touching every frame pays; without ``frames`` the read alone (the numpy tables every
+    command works on; frames are built on first access)."""
     try:
         import flightlog.assemble  # noqa: F401
 
         from flightlog import read
-
-        return "flightlog.read", read
     except ImportError:
         from flightlog.formats.dataflash import read_dataflash
 
         return "flightlog.formats.dataflash.read_dataflash (flightlog.assemble missing)", read_dataflash
+    if not frames:
+        return "flightlog.read (numpy tables; no DataFrame built)", read
+
+    def read_with_frames(path):
+        log = read(path)
+        for name in log.messages:
+            log.messages[name]  # noqa: B018 - built now
+        return log
+
+    return "flightlog.read + every message's DataFrame built", read_with_frames
 
 
-def time_ours(path: Path, repeat: int) -> tuple[str, float, float, float, int, float]:
+def time_ours(path: Path, repeat: int, frames: bool = True) -> tuple[str, float, float, float, int, float]:
     """(label, warm-up s, best wall s, best CPU s, rows, median wall s)."""
-    label, reader = our_reader()
+    label, reader = our_reader(frames)
     t0 = time.perf_counter()
     reader(WARMUP_LOG if WARMUP_LOG.exists() else path)
     cold = time.perf_counter() - t0
@@ -216,8 +227,8 @@ def main(argv=None) -> int:
         size = path.stat().st_size
         mb = size / 1e6
         print(f"file: {path.name} ({mb:.1f} MB = copies of {args.log.name})")
-        # a settled file (not modified in the last seconds) is memory-mapped; a live one is read
-        # into memory (flightlog.fileio): time both, the settled one first (the usual case)
+        # every file is memory-mapped (reads of the map are SIGBUS-guarded, flightlog.fileio); a
+        # file modified just now was read into memory before the guard: time both cases
         settle(path)
         label, cold, best, best_cpu, rows, median = time_ours(path, args.repeat)
         print(f"ours: {label}")
@@ -227,9 +238,12 @@ def main(argv=None) -> int:
               f"{best_cpu:.4f} s CPU -> {mb / best_cpu:8.1f} MB/s  ({rows} rows); median {median:.4f} s wall")
         path.touch()
         _, _, live, live_cpu, _, live_median = time_ours(path, args.repeat)
-        print(f"  live file (modified just now: read, not mapped), best of {args.repeat}: {live:.4f} s wall; "
+        print(f"  live file (modified just now; mapped too), best of {args.repeat}: {live:.4f} s wall; "
               f"{live_cpu:.4f} s CPU; median {live_median:.4f} s wall")
         settle(path)
+        tables_label, _, tables, tables_cpu, _, tables_median = time_ours(path, args.repeat, frames=False)
+        print(f"  {tables_label}, best of {args.repeat}: {tables:.4f} s wall; {tables_cpu:.4f} s CPU; "
+              f"median {tables_median:.4f} s wall")
         if not args.skip_pymavlink:
             baselines = (("(a) pymavlink DFReader_binary + recv_msg loop (messages unpacked, values not accessed)", False),
                          ("(b) pymavlink DFReader_binary + recv_msg + m.to_dict() (every field's value accessed)", True))
@@ -240,7 +254,8 @@ def main(argv=None) -> int:
                       f"({pm_count} messages)")
                 print(f"  ratio ours vs {title[:3]}: {pm_s / best:.0f}x wall, {pm_cpu / best_cpu:.0f}x CPU time "
                       f"(CPU time is the fairer figure on a shared machine); {pm_s / median:.0f}x against our median;"
-                      f" live file {pm_s / live:.0f}x wall, {pm_cpu / live_cpu:.0f}x CPU")
+                      f" live file {pm_s / live:.0f}x wall, {pm_cpu / live_cpu:.0f}x CPU;"
+                      f" read without frames {pm_s / tables:.0f}x wall, {pm_cpu / tables_cpu:.0f}x CPU")
         peak = tracemalloc_peak(path)
         print(f"memory: tracemalloc peak {peak / 1e6:.1f} MB = {peak / size:.2f} x file size")
         info = fresh_process(path)
@@ -252,7 +267,7 @@ def main(argv=None) -> int:
             print(f"        peak anonymous RSS growth (sampled from outside every ~0.5 ms) {anon / 1e6:.1f} MB = "
                   f"{anon / size:.2f} x file size (the memory the read allocates; the file's pages are page cache)")
             print(f"fresh process: import {info['import_s']:.2f} s, first read of {WARMUP_LOG.name} "
-                  f"{info['first_read_s']:.2f} s (numba loads its cached kernels; compiles them if no cache)")
+                  f"{info['first_read_s']:.2f} s (first calls: the rest of the imports, the C kernels' library)")
     return 0
 
 

@@ -15,6 +15,7 @@ import flightlog
 from flightlog.formats.dataflash_writer import write_dataflash
 from flightlog.replay.ardupilot_gains import CDEG_PER_RAD, OUTPUT_SPAN_3_3, AsFlownGains, as_flown_gains
 from flightlog.replay.controllers.base import torque_per_unit_output
+from flightlog.replay.diagnosis import diagnose, plant_on_recorded_outputs
 from flightlog.replay.disturbances import (
     BoundedRandomTorque, ConstantTorque, DisturbanceContext, DisturbanceSet, DrydenWind,
 )
@@ -23,7 +24,7 @@ from flightlog.replay.kernels import shape_angle, sqrt_controller
 from flightlog.replay.log_replay import replay_log
 from flightlog.replay.mission import fly
 from flightlog.replay.recorded import recorded_signals
-from flightlog.replay.reconstruct import reconstruct
+from flightlog.replay.reconstruct import reconstruct, rotor_accelerations
 from flightlog.replay.scenarios import outdoor_wind
 from flightlog.replay.simulate import DISTURBANCE_RATE_HZ, disturbance_step
 from flightlog.replay.vehicle import SIM_PARAMS, preset
@@ -178,10 +179,10 @@ def test_reconstruction_recovers_the_known_disturbance(fast_mission, slow_missio
 # ----------------------------------------------------------------------------- self-replay, counterfactual
 
 
-@pytest.mark.parametrize("rate_hz, bound", [(50.0, 0.08), (10.0, 0.4)])
+@pytest.mark.parametrize("rate_hz, bound", [(50.0, 0.04), (10.0, 0.4)])
 def test_self_replay_with_the_matching_controller_reproduces_the_flight(fast_mission, slow_mission, rate_hz, bound):
-    """Known plant and controller: 0.03 at 50 Hz logging; 10 Hz leaves 0.2-0.35 (what 10 Hz
-    samples of the outputs cannot resolve of the disturbance)."""
+    """Known plant and controller: 0.01-0.02 at 50 Hz logging; 10 Hz leaves 0.02 (yaw) to 0.34-0.38
+    (roll, pitch): what 10 Hz samples of the outputs cannot resolve of the disturbance."""
     mission = fast_mission if rate_hz == 50.0 else slow_mission
     result = replay_log(mission.log(), mode="attitude", controllers=["as_flown"], spreads=False)
     run = result.runs[0]
@@ -214,3 +215,61 @@ def test_a_log_without_rate_outputs_says_what_the_replay_cannot_do(slow_mission,
     assert not result.to_dict()["reconstruction"]["available"]
     assert any("ROut" in note for note in result.notes)
     assert any("as_flown (self-replay) not run" in note for note in result.notes)
+
+
+# ----------------------------------------------------------------------------- diagnosis (open-loop checks)
+
+
+def test_diagnosis_checks_are_near_zero_with_the_known_plant_and_controller(fast_mission):
+    """Known truth at 50 Hz: the as-flown controller stepped on the recorded state computes the
+    recorded rate targets and outputs (measured 0.01 and 0.07-0.09 of their spread), the log's
+    attitude is the integral of its rates (0.01), and the plant driven by the recorded outputs
+    plus the reconstructed disturbance follows the recorded attitude over 1 s open loop (0.18-0.19
+    of the baseline with the disturbance sampled every step as the self-replay does; 0.66-0.69
+    when it is held over 10 ms, the simulator's default for its own disturbance models)."""
+    log = fast_mission.log()
+    found = diagnose(log, 1.0)
+    for axis in ("roll", "pitch", "yaw"):
+        checks = found[axis]
+        assert checks["ctrl_tgt"].ratio < 0.03 and checks["ctrl_out"].ratio < 0.15, (axis, checks)
+        assert checks["kin"].ratio < 0.03 and checks["plant"].ratio < 0.3 and checks["loop"] < 0.05, (axis, checks)
+    result = replay_log(log, mode="attitude", controllers=["as_flown"], spreads=False)
+    baseline = {a: result.runs[0].fidelity[a]["baseline_rmse"] for a in ("roll", "pitch", "yaw")}
+    held = plant_on_recorded_outputs(VEHICLE, result.references, result.reconstructions, recorded_signals(log), 1.0,
+                                     baseline, disturbance_rate_hz=DISTURBANCE_RATE_HZ)
+    for axis in ("roll", "pitch"):
+        assert held[axis].ratio > 2.0 * found[axis]["plant"].ratio, (axis, held[axis])
+
+
+def test_full_self_replay_starts_with_the_recorded_position_integrators(fast_mission):
+    """Full mode on known truth (50 Hz): with the position loops' integrators estimated from the
+    window's first 0.5 s (lean targets less the velocity P and feed-forward; throttle less hover)
+    the self-replay reproduces position and height (measured x 0.01, y 0.07, z 0.04; roll, pitch,
+    yaw 0.01-0.03); started from empty integrators it was x 0.15, y 0.28, z 0.07, roll 0.10."""
+    result = replay_log(fast_mission.log(), mode="full", controllers=["as_flown"], spreads=False)
+    assert result.mode == "full"
+    fid = result.runs[0].fidelity
+    for axis, bound in (("roll", 0.06), ("pitch", 0.06), ("yaw", 0.06), ("x", 0.05), ("y", 0.15), ("z", 0.08)):
+        assert fid[axis]["n"] > 1000 and fid[axis]["ratio"] < bound, (axis, fid[axis])
+
+
+def test_rotor_accelerations_are_the_plants_mixer_and_rotor_lag():
+    """The reconstruction's view of the recorded efforts: in steady state a normalised output u
+    gives B u exactly, a step approaches it with the motor time constant (63 % after tau), and an
+    output the motors cannot deliver is limited as the simulated mixer limits it."""
+    dt = 0.01
+    n = 200
+    tau = VEHICLE.motor_time_constant_s
+    outputs = np.zeros((n, 3))
+    outputs[50:, 0] = 0.05
+    throttle = np.full(n, VEHICLE.hover_throttle)
+    accel, thrust_per_mass, _ = rotor_accelerations(VEHICLE, dt, outputs, throttle)
+    assert accel[-1, 0] == pytest.approx(TRUE_B[0] * 0.05, rel=1e-3)
+    assert abs(accel[-1, 1]) < 1e-6 * TRUE_B[1] and abs(accel[-1, 2]) < 1e-6 * TRUE_B[2]
+    assert thrust_per_mass[-1] == pytest.approx(VEHICLE.hover_throttle * VEHICLE.max_thrust_n / VEHICLE.mass_kg,
+                                                rel=1e-3)
+    after_tau = 50 + int(round(tau / dt))
+    assert accel[after_tau, 0] / accel[-1, 0] == pytest.approx(1.0 - math.exp(-1.0), abs=0.05)
+    huge = np.tile([3.0, 0.0, 0.0], (n, 1))
+    limited, _, _ = rotor_accelerations(VEHICLE, dt, huge, throttle)
+    assert limited[-1, 0] < 0.8 * TRUE_B[0] * 3.0
