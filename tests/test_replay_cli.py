@@ -65,6 +65,26 @@ def test_replay_text_prints_a_table_per_run(simulated, tmp_path):
     assert "=== run: as_flown (self-replay) ===" in text
     assert "Table III. Attitude tracking" in text and "fidelity (rmse simulated vs recorded" in text
     assert "replay in attitude mode" in text and "disturbance: reconstructed from the log" in text
+    # every replayed run says which tuning it flew (the self-replay flies the log's own gains)
+    assert "tuning hybrid: as_logged (the controller's own gains, untuned)" in text
+    assert "tuning as_flown: as_logged" in text
+
+
+def test_simulate_and_replay_name_the_matched_tuning_with_its_cost_and_margins(simulated, tmp_path, capsys):
+    sim = tmp_path / "matched.bin"
+    assert main(["simulate", "--scenario", "penstock", "--duration", "200", "--seed", "3", "--controller", "cascade-pid",
+                 "--tuning", "matched", "--disturbance", "none", "--sensors", "ideal", "-o", str(sim)]) == 0
+    err = capsys.readouterr().err
+    assert "tuning cascade_pid: matched in the penstock environment (cost " in err and "plant variants all ok" in err
+    truth = json.loads(sim.with_name("matched.truth.json").read_text())
+    assert truth["tuning"]["tuning"] == "matched" and truth["tuning"]["budget"] > 0
+    assert truth["tuning"]["margins"]["accepted"] and len(truth["tuning"]["margins"]["plant_tests"]) == 6
+    assert main(["replay", str(simulated), "--json", "--mode", "attitude", "--controller", "hybrid", "--no-spreads",
+                 "--tuning", "matched"]) == 0
+    run = json.loads(capsys.readouterr().out)["runs"][1]
+    assert run["name"] == "hybrid" and run["tuning"]["tuning"] == "matched" and run["tuning"]["cost"] > 0
+    shared = set(run["tuning"]["gains"]) & set(run["gains"])
+    assert shared and all(run["gains"][k] == pytest.approx(run["tuning"]["gains"][k]) for k in shared)  # flew them
 
 
 def test_replay_with_a_vehicle_file_and_disturbance(simulated, tmp_path, capsys):
