@@ -53,7 +53,7 @@ def time_loop(controller_name: str, repeats: int) -> tuple[float, float, float]:
         wall0, cpu0 = time.perf_counter(), time.process_time()
         run_loop(ctrl.kernel_id, ctrl.packed_gains(), np.zeros(MEM_SIZE), plant, initial_state(),
                  reference.time_s, reference.values, ext, ext_every, reference.armed, reference.dt_s,
-                 record_every, rec, events)
+                 record_every, rec, events, np.zeros((1, 3)))
         wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         best_wall, best_cpu = min(best_wall, wall), min(best_cpu, cpu)
     return float(reference.time_s[-1]), best_wall, best_cpu

@@ -14,7 +14,9 @@ have done (counterfactual), DESIGN.md section 6 / issue 11.
    ``flightlog.replay.controllers.as_flown``) computes its outputs from the *simulated* state;
    its fidelity per flight and axis -- ``rmse`` (simulated vs recorded), ``baseline_rmse``
    (setpoint vs recorded), ``ratio``, ``n`` -- and its output fidelity say whether the model
-   explains the flight.
+   explains the flight. Every run's controller measures the simulated attitude plus the
+   estimator correction (``flightlog.replay.estimator``: ATT less the integral of the recorded
+   body rates), and the attitude fidelity compares that simulated estimate with ATT.
 5. **Counterfactuals.** ``hybrid``, ``cascade_pid`` (or others) under the same disturbance;
    every run's tracking error carries the spread from re-running at the ends of the plant's
    uncertainty ranges (effectiveness, motor lag, hover throttle), and a warning where a
@@ -45,8 +47,9 @@ from flightlog.replay.controllers.as_flown import AsFlown
 from flightlog.replay.controllers.base import (
     O_OUT_ROLL, O_THROTTLE, R_AN, R_PN, R_VN, Controller, torque_per_unit_output,
 )
-from flightlog.replay.plant import S_PN
+from flightlog.replay.plant import S_PN, S_ROLL
 from flightlog.replay.disturbances import DisturbanceSet
+from flightlog.replay.estimator import DESCRIPTION as ESTIMATOR_MODEL, EstimatorCorrection, estimator_correction
 from flightlog.replay.fidelity import aggregate, compare, output_fidelity
 from flightlog.replay.frames import FIRMWARE_VERSION, state_frames, virtual_source
 from flightlog.replay.identify import AXES, IdentifiedVehicle, identify
@@ -57,7 +60,7 @@ from flightlog.replay.output_error import refine_effectiveness
 from flightlog.replay.recorded import RecordedSignals, recorded_signals
 from flightlog.replay.reconstruct import GRID_HZ, SMOOTH_SAMPLES, Reconstruction, reconstruct
 from flightlog.replay.registry import canonical_name, controller_gains, make_controller
-from flightlog.replay.simulate import DEFAULT_DT_S, DISTURBANCE_RATE_HZ, SimulationResult, simulate
+from flightlog.replay.simulate import REC_X, DEFAULT_DT_S, DISTURBANCE_RATE_HZ, SimulationResult, simulate
 from flightlog.replay.vehicle import GRAVITY_MPS2, SIM_PARAMS, VehicleParams, vehicle_from_params
 
 SCHEMA = "flightlog.replay/2"
@@ -160,6 +163,9 @@ class ReplayResult:
     disturbances: dict | None = None
     """``DisturbanceSet.describe()`` of the user's extra disturbances; None: none."""
     seed: int | None = None
+    corrections: tuple[EstimatorCorrection, ...] = ()
+    """One estimator correction per window (``flightlog.replay.estimator``); empty: the controllers
+    measured the simulated attitude itself and fidelity compares it with ATT."""
 
     @property
     def windows_s(self) -> list[list[float]]:
@@ -195,6 +201,15 @@ class ReplayResult:
                 "windows": [{"window_s": list(r.window_s), "summary": r.summary()} for r in self.reconstructions],
                 "summary": total.summary()}
 
+    def estimator_summary(self) -> dict:
+        """Which attitude the controllers measured and the fidelity compares, with the correction's size."""
+        if not self.corrections:
+            return {"model": "none: the controllers measure the simulated attitude; fidelity compares it with ATT",
+                    "windows": []}
+        return {"model": ESTIMATOR_MODEL,
+                "windows": [{"window_s": [float(c.time_s[0]), float(c.time_s[-1])], "summary": c.summary()}
+                            for c in self.corrections]}
+
     def to_dict(self) -> dict:
         """The ``flightlog.replay/2`` document (dump with ``flightlog.jsonout.dumps``)."""
         recorded = {"name": "recorded", "role": "recorded",
@@ -206,7 +221,8 @@ class ReplayResult:
         return {"schema": SCHEMA, "mode": self.mode, "requested_mode": self.requested_mode,
                 "log": self.recorded.log_info(), "window_s": self.window_s, "windows_s": self.windows_s,
                 "vehicle": vehicle, "controller": self.gains.describe() if self.gains is not None else None,
-                "reconstruction": self.reconstruction_summary(), "sources": self.sources,
+                "reconstruction": self.reconstruction_summary(), "estimator": self.estimator_summary(),
+                "sources": self.sources,
                 "uncertainty": {"variants": [f"{key} {end}" for key, end in VARIANTS]
                                 if self.identified is not None else [],
                                 "metric": "tracking_rmse (recorded setpoint vs simulated actual)"},
@@ -255,10 +271,26 @@ def _identified_plant(ident: IdentifiedVehicle, ends: dict | None = None) -> _Pl
 # ----------------------------------------------------------------------------- runs
 
 
-def _replay_frames(results: Sequence[SimulationResult], references: Sequence[LogReference]) -> dict[str, pd.DataFrame]:
-    """The simulated frames of every window, one after the other (attitude mode: ATT, RATE)."""
+def estimated(result: SimulationResult, correction: EstimatorCorrection | None) -> SimulationResult:
+    """``result`` with the estimator correction added to its recorded attitude: what the flight
+    controller's estimator would have logged about the simulated vehicle (``flightlog.replay.estimator``)."""
+    if correction is None:
+        return result
+    records = result.records.copy()
+    t = result.time_s
+    for i in range(3):
+        records[:, REC_X + S_ROLL + i] += np.interp(t, correction.time_s, correction.euler_rad[:, i])
+    return dataclasses.replace(result, records=records)
+
+
+def _replay_frames(results: Sequence[SimulationResult], references: Sequence[LogReference],
+                   corrections: Sequence[EstimatorCorrection | None] | None = None) -> dict[str, pd.DataFrame]:
+    """The simulated frames of every window, one after the other (attitude mode: ATT, RATE); with
+    ``corrections``, the attitude is the simulated estimate (:func:`estimated`)."""
     full = references[0].mode == "full"
-    per_window = [state_frames(result, ref.reference, position=full) for result, ref in zip(results, references)]
+    corrections = corrections or [None] * len(results)
+    per_window = [state_frames(estimated(result, corr), ref.reference, position=full)
+                  for result, ref, corr in zip(results, references, corrections)]
     names = [name for name in per_window[0] if full or name in ("ATT", "RATE")]
     return {name: pd.concat([frames[name] for frames in per_window], ignore_index=True) for name in names}
 
@@ -305,11 +337,13 @@ def _controller(name: str, plant: _Plant, log: FlightLog, gains: AsFlownGains, i
 
 def _simulate_windows(ctrl: Controller, plant: _Plant, refs: Sequence[LogReference],
                       recons: Sequence[Reconstruction | None], extra: DisturbanceSet | None, seed: int,
-                      dt_s: float, rec: RecordedSignals) -> tuple[SimulationResult, ...]:
+                      dt_s: float, rec: RecordedSignals,
+                      corrections: Sequence[EstimatorCorrection | None] | None = None) -> tuple[SimulationResult, ...]:
     record_every = max(1, int(round(1.0 / (RECORD_HZ * dt_s))))
     rng = np.random.default_rng(seed)
     results = []
-    for ref, recon in zip(refs, recons):
+    corrections = corrections or [None] * len(refs)
+    for ref, recon, corr in zip(refs, recons, corrections):
         members = tuple(extra.members) if extra is not None else ()
         memory0 = None
         if recon is not None:
@@ -317,7 +351,8 @@ def _simulate_windows(ctrl: Controller, plant: _Plant, refs: Sequence[LogReferen
             memory0 = _warm_memory(ctrl, recon, plant, rec, ref)
         results.append(simulate(ctrl, plant.vehicle, ref.reference, x0=ref.x0, disturbances=DisturbanceSet(members),
                                 rng=rng, plant_options=ref.plant_options, record_every=record_every,
-                                memory0=memory0, disturbance_rate_hz=reconstructed_disturbance_rate_hz(ref, recon)))
+                                memory0=memory0, disturbance_rate_hz=reconstructed_disturbance_rate_hz(ref, recon),
+                                attitude_offset_rad=corr.euler_rad if corr is not None else None))
     return tuple(results)
 
 
@@ -477,7 +512,7 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
                vehicle: VehicleParams | None = None, disturbances: DisturbanceSet | None = None,
                seed: int = 1, dt_s: float = DEFAULT_DT_S, reconstruct_disturbance: bool = True,
                spreads: bool = True, identify_by_output_error: bool = True,
-               recorded: Evaluation | None = None) -> ReplayResult:
+               recorded: Evaluation | None = None, estimator: bool = True) -> ReplayResult:
     """Replay ``log`` (module docstring).
 
     Parameters
@@ -501,6 +536,10 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
         the priors.
     dt_s : float
         Simulation step, s.
+    estimator : bool
+        With a reconstruction: every run's controller measures the simulated attitude plus the
+        estimator correction (``flightlog.replay.estimator``), and the attitude fidelity compares
+        that estimate with ATT. False: the controllers measure the simulated attitude itself.
     recorded : Evaluation, optional
         ``evaluate(log)`` (automatic phases) when the caller already has it: its pairs and
         flights are used instead of evaluating the log again (its step responses are left out
@@ -555,14 +594,24 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
     for ref in refs:
         notes += [n for n in ref.notes if n not in notes]
 
-    def recons_for(p: _Plant) -> list[Reconstruction | None]:
+    corrections = (tuple(estimator_correction(rec, r.reference.time_s) for r in refs)
+                   if can_reconstruct and estimator else ())
+    corr = corrections or None
+
+    def recons_for(p: _Plant, corrected: bool = True) -> list[Reconstruction | None]:
         if not can_reconstruct:
             return [None] * len(refs)
+        with_c = corrections if corrected and corrections else [None] * len(refs)
         return [reconstruct(rec, (r.start_s, r.end_s), p.vehicle, p.effectiveness, p.hover_throttle,
-                            translational=plan.mode == "full") for r in refs]
+                            translational=plan.mode == "full",
+                            attitude_correction=(c.time_s, c.euler_rad) if c is not None else None)
+                for r, c in zip(refs, with_c)]
 
     if ident is not None and can_reconstruct and refs and identify_by_output_error:
-        ident = _output_error_effectiveness(ident, log, gains, rec, refs, recons_for, disturbances, seed, dt_s)
+        # identified without the estimator correction (with it the output error keeps the priors on
+        # Erle-Brain3 and suweipeng: docs/replay_real_logs.md)
+        ident = _output_error_effectiveness(ident, log, gains, rec, refs, lambda p: recons_for(p, False),
+                                            disturbances, seed, dt_s)
         plant = _identified_plant(ident)
 
     recons = recons_for(plant)
@@ -586,8 +635,8 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
                          f"({recon_note})")
             continue
         ctrl = _controller(name, plant, log, gains, ident)
-        results = _simulate_windows(ctrl, plant, refs, recons, disturbances, seed, dt_s, rec)
-        run_log = _run_log(log, _replay_frames(results, refs), f"<replay of {log.source.path} with {ctrl.name}>")
+        results = _simulate_windows(ctrl, plant, refs, recons, disturbances, seed, dt_s, rec, corr)
+        run_log = _run_log(log, _replay_frames(results, refs, corr), f"<replay of {log.source.path} with {ctrl.name}>")
         pairs = _pairs_of(run_log, recorded.pairs)
         evaluation = Evaluation(log=run_log, flights=_evaluate_over(pairs, eval_flights), pairs=pairs,
                                 phases_overridden=recorded.phases_overridden)
@@ -599,8 +648,8 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
         variant_fids = []
         for vplant, vrecons in variant_plants:
             vctrl = _controller(name, vplant, log, gains, ident)
-            vresults = _simulate_windows(vctrl, vplant, refs, vrecons, disturbances, seed, dt_s, rec)
-            vlog = _run_log(log, _replay_frames(vresults, refs), f"<variant of {ctrl.name}>")
+            vresults = _simulate_windows(vctrl, vplant, refs, vrecons, disturbances, seed, dt_s, rec, corr)
+            vlog = _run_log(log, _replay_frames(vresults, refs, corr), f"<variant of {ctrl.name}>")
             vpairs = _pairs_of(vlog, recorded.pairs)
             variant_fids.append([compare(recorded.pairs, vpairs, w) for w in per_flight_windows])
         role = "still_air" if not can_reconstruct else ("self_replay" if name == "as_flown" else "counterfactual")
@@ -611,7 +660,7 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
         notes += [w for w in warnings if w not in notes]
     return ReplayResult(log, plan.mode, mode, recorded, tuple(runs), refs, plant.vehicle, ident, vehicle_source,
                         tuple(r for r in recons if r is not None), recon_note, gains, tuple(dict.fromkeys(notes)),
-                        disturbances.describe() if disturbances is not None else None, seed)
+                        disturbances.describe() if disturbances is not None else None, seed, corrections)
 
 
 def _output_error_effectiveness(ident: IdentifiedVehicle, log: FlightLog, gains: AsFlownGains, rec: RecordedSignals,

@@ -227,7 +227,8 @@ def rotor_accelerations(vehicle: VehicleParams, dt_s: float, outputs: np.ndarray
 
 def reconstruct(rec: RecordedSignals, window_s: tuple[float, float], vehicle: VehicleParams,
                 effectiveness_rad_s2: tuple[float, float, float], hover_throttle: float,
-                translational: bool = True) -> Reconstruction:
+                translational: bool = True, attitude_correction: tuple[np.ndarray, np.ndarray] | None = None
+                ) -> Reconstruction:
     """Reconstruct ``d`` (and ``D`` when ``translational``) over one gap-free window.
 
     Parameters
@@ -242,6 +243,9 @@ def reconstruct(rec: RecordedSignals, window_s: tuple[float, float], vehicle: Ve
         ``B`` per axis.
     hover_throttle : float
         Throttle that carries the weight.
+    attitude_correction : (time_s, (n, 3) rad), optional
+        The estimator correction (``flightlog.replay.estimator``): ``D``'s thrust direction is then
+        that of the vehicle's attitude under that model, ATT less the correction.
     """
     if rec.attitude is None or rec.rates is None or rec.rate_outputs is None:
         raise ValueError("the rotational disturbance needs ATT attitude and RATE rates and outputs")
@@ -276,6 +280,9 @@ def reconstruct(rec: RecordedSignals, window_s: tuple[float, float], vehicle: Ve
         vel = np.column_stack([_smooth_on(grid, rec.velocity, i, sigma_v) for i in range(3)])
         acc = np.gradient(vel, grid, axis=0)
         yaw = _smooth_on(grid, rec.attitude, 2, sigma_att)
+        if attitude_correction is not None:
+            t_c, c = attitude_correction
+            roll, pitch, yaw = (a - np.interp(grid, t_c, c[:, i]) for i, a in enumerate((roll, pitch, yaw)))
         thrust = thrust_per_mass
         re3 = np.column_stack([np.cos(roll) * np.sin(pitch) * np.cos(yaw) + np.sin(roll) * np.sin(yaw),
                                np.cos(roll) * np.sin(pitch) * np.sin(yaw) - np.sin(roll) * np.cos(yaw),

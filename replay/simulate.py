@@ -32,7 +32,7 @@ from flightlog.replay.controllers.hybrid_abs import hybrid_step
 from flightlog.replay.disturbances import DisturbanceContext, DisturbanceSet, DisturbanceSeries
 from flightlog.replay.mixer import mix
 from flightlog.replay.plant import (
-    P_GROUND_D, S_PD, S_SIZE, S_VN, PlantOptions, ground_contact, pack_plant, rk4_step,
+    P_GROUND_D, S_PD, S_ROLL, S_SIZE, S_VN, PlantOptions, ground_contact, pack_plant, rk4_step,
 )
 from flightlog.replay.vehicle import MAX_MOTORS, VehicleParams
 
@@ -167,11 +167,15 @@ _ST_SIZE = 3
 
 
 @njit(cache=True, inline="always")
-def _sense(k, x, acc, refs, armed, meas, ref):
-    """Step ``k``'s controller inputs: the measurement (state + acceleration) and the reference
-    (idle while disarmed). Returns whether the motors are armed."""
+def _sense(k, x, acc, refs, armed, att_offset, meas, ref):
+    """Step ``k``'s controller inputs: the measurement (state + acceleration, the attitude plus
+    ``att_offset``'s row ``k`` -- or its only row -- in rad) and the reference (idle while
+    disarmed). Returns whether the motors are armed."""
     for i in range(S_SIZE):
         meas[i] = x[i]
+    row = k if att_offset.shape[0] > 1 else 0
+    for i in range(3):
+        meas[S_ROLL + i] += att_offset[row, i]
     for i in range(3):
         meas[M_ACC + i] = acc[i]
     for i in range(R_SIZE):
@@ -253,11 +257,14 @@ class _Buffers:
 
 
 @njit(cache=True)
-def run_loop(kind, gains, mem, plant, x0, time_s, refs, exts, ext_every, armed, dt, record_every, rec, events):
+def run_loop(kind, gains, mem, plant, x0, time_s, refs, exts, ext_every, armed, dt, record_every, rec, events,
+             att_offset):
     """The whole closed loop over ``len(time_s)`` steps (see module docstring).
 
     ``exts`` holds one exogenous row per ``ext_every`` steps (held in between). ``events``
-    (length 2) receives the step index of liftoff and of touchdown (-1 if none).
+    (length 2) receives the step index of liftoff and of touchdown (-1 if none). ``att_offset``
+    ((n, 3) or (1, 3), rad) is added to the attitude the controller measures (the estimator
+    correction, :func:`simulate`).
     """
     x = x0.copy()
     meas = np.zeros(M_SIZE)
@@ -271,7 +278,7 @@ def run_loop(kind, gains, mem, plant, x0, time_s, refs, exts, ext_every, armed, 
     v_prev = np.zeros(3)
     _start(x, exts, plant, status, events, scratch)
     for k in range(time_s.shape[0]):
-        is_armed = _sense(k, x, acc, refs, armed, meas, ref)
+        is_armed = _sense(k, x, acc, refs, armed, att_offset, meas, ref)
         _controller_step(kind, gains, mem, meas, ref, dt, out)
         _advance(k, is_armed, out, x, acc, time_s, exts, ext_every, plant, dt, record_every, rec, status, events,
                  wcmd, mix_work, scratch, v_prev)
@@ -313,7 +320,7 @@ def simulate(controller: Controller, vehicle: VehicleParams, reference: Referenc
              x0: np.ndarray, disturbances: DisturbanceSet | None = None,
              rng: np.random.Generator | None = None, plant_options: PlantOptions | None = None,
              record_every: int = 1, disturbance_rate_hz: float = DISTURBANCE_RATE_HZ,
-             memory0: np.ndarray | None = None) -> SimulationResult:
+             memory0: np.ndarray | None = None, attitude_offset_rad: np.ndarray | None = None) -> SimulationResult:
     """Run the closed loop in the compiled kernel.
 
     Parameters
@@ -340,11 +347,16 @@ def simulate(controller: Controller, vehicle: VehicleParams, reference: Referenc
     memory0 : array, optional
         The controller's memory at the start (its kernel's layout; e.g.
         ``controller.steady_memory(...)``); zeros by default. Compiled controllers only.
+    attitude_offset_rad : (n, 3) array, optional
+        Added to the roll, pitch and yaw the controller measures at each step of ``reference``
+        (rad): the estimator correction of a log replay (``flightlog.replay.estimator``); the
+        plant and the records keep the vehicle's own attitude. None: the controller measures
+        the state.
     """
     if getattr(controller, "kernel_id", None) is None:
         return simulate_python(controller, vehicle, reference, x0=x0, disturbances=disturbances, rng=rng,
                                plant_options=plant_options, record_every=record_every,
-                               disturbance_rate_hz=disturbance_rate_hz)
+                               disturbance_rate_hz=disturbance_rate_hz, attitude_offset_rad=attitude_offset_rad)
     ext_every = disturbance_step(reference, disturbance_rate_hz)
     plant, ext, options = prepare_inputs(vehicle, reference, disturbances, rng, plant_options, ext_every)
     n = len(reference.time_s)
@@ -356,8 +368,18 @@ def simulate(controller: Controller, vehicle: VehicleParams, reference: Referenc
              np.asarray(x0, dtype=np.float64), np.ascontiguousarray(reference.time_s, dtype=np.float64),
              np.ascontiguousarray(reference.values), ext, ext_every,
              np.ascontiguousarray(reference.armed, dtype=np.bool_),
-             reference.dt_s, int(record_every), rec, events)
+             reference.dt_s, int(record_every), rec, events, _attitude_offset(attitude_offset_rad, n))
     return _result(rec, events, reference, controller, vehicle, record_every, options, disturbances)
+
+
+def _attitude_offset(offset: np.ndarray | None, n: int) -> np.ndarray:
+    """The loop's ``att_offset`` array: ``offset`` checked to (n, 3), or one zero row."""
+    if offset is None:
+        return np.zeros((1, 3))
+    offset = np.ascontiguousarray(offset, dtype=np.float64)
+    if offset.shape != (n, 3):
+        raise ValueError(f"attitude_offset_rad must have shape ({n}, 3), got {offset.shape}")
+    return offset
 
 
 def _result(rec, events, reference, controller, vehicle, record_every, options, disturbances):
@@ -374,7 +396,8 @@ def _result(rec, events, reference, controller, vehicle, record_every, options, 
 def simulate_python(controller: Controller, vehicle: VehicleParams, reference: Reference, *,
                     x0: np.ndarray, disturbances: DisturbanceSet | None = None,
                     rng: np.random.Generator | None = None, plant_options: PlantOptions | None = None,
-                    record_every: int = 1, disturbance_rate_hz: float = DISTURBANCE_RATE_HZ) -> SimulationResult:
+                    record_every: int = 1, disturbance_rate_hz: float = DISTURBANCE_RATE_HZ,
+                    attitude_offset_rad: np.ndarray | None = None) -> SimulationResult:
     """The loop of :func:`simulate` with the controller stepped from Python (``controller.step``).
 
     For controllers written in Python (no compiled kernel); the loop body around the controller
@@ -392,10 +415,11 @@ def simulate_python(controller: Controller, vehicle: VehicleParams, reference: R
     armed = np.ascontiguousarray(reference.armed, dtype=np.bool_)
     time_s = np.ascontiguousarray(reference.time_s, dtype=np.float64)
     b = _Buffers(x0)
+    offset = _attitude_offset(attitude_offset_rad, n)
     controller.reset()
     _start(b.x, ext, plant, b.status, events, b.scratch)
     for k in range(n):
-        is_armed = _sense(k, b.x, b.acc, refs, armed, b.meas, b.ref)
+        is_armed = _sense(k, b.x, b.acc, refs, armed, offset, b.meas, b.ref)
         out = np.ascontiguousarray(controller.step(dt, b.meas, b.ref).values, dtype=np.float64)
         _advance(k, is_armed, out, b.x, b.acc, time_s, ext, ext_every, plant, dt, int(record_every), rec,
                  b.status, events, b.wcmd, b.mix_work, b.scratch, b.v_prev)

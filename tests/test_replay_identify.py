@@ -23,7 +23,8 @@ from flightlog.replay.identify import loop_margins, stable_effectiveness
 from flightlog.replay.kernels import shape_angle, sqrt_controller
 from flightlog.replay.log_replay import replay_log
 from flightlog.replay.mission import fly
-from flightlog.replay.recorded import recorded_signals
+from flightlog.replay.estimator import estimator_correction
+from flightlog.replay.recorded import Channel, RecordedSignals, recorded_signals
 from flightlog.replay.reconstruct import reconstruct, rotor_accelerations
 from flightlog.replay.scenarios import outdoor_wind
 from flightlog.replay.simulate import DISTURBANCE_RATE_HZ, disturbance_step
@@ -179,10 +180,13 @@ def test_reconstruction_recovers_the_known_disturbance(fast_mission, slow_missio
 # ----------------------------------------------------------------------------- self-replay, counterfactual
 
 
-@pytest.mark.parametrize("rate_hz, bound", [(50.0, 0.04), (10.0, 0.4)])
+@pytest.mark.parametrize("rate_hz, bound", [(50.0, 0.04), (10.0, 0.25)])
 def test_self_replay_with_the_matching_controller_reproduces_the_flight(fast_mission, slow_mission, rate_hz, bound):
-    """Known plant and controller: 0.01-0.02 at 50 Hz logging; 10 Hz leaves 0.02 (yaw) to 0.34-0.38
-    (roll, pitch): what 10 Hz samples of the outputs cannot resolve of the disturbance."""
+    """Known plant and controller: 0.01-0.02 at 50 Hz logging; 10 Hz leaves 0.01 (yaw) to 0.19-0.21
+    (roll, pitch) with the estimator-correction model (0.34-0.38 without it: what 10 Hz samples of
+    the outputs cannot resolve of the disturbance; at 10 Hz the correction is not ~0 -- 1.1-1.9 deg
+    rms on roll and pitch -- because the integral of 10 Hz rate samples drifts from the attitude,
+    so part of the gain is the fidelity comparing with that integral: docs/replay_real_logs.md)."""
     mission = fast_mission if rate_hz == 50.0 else slow_mission
     result = replay_log(mission.log(), mode="attitude", controllers=["as_flown"], spreads=False)
     run = result.runs[0]
@@ -190,6 +194,42 @@ def test_self_replay_with_the_matching_controller_reproduces_the_flight(fast_mis
     for axis in ("roll", "pitch", "yaw"):
         fid = run.fidelity[axis]
         assert fid["n"] > 1000 and fid["ratio"] < bound, (axis, fid)
+
+
+def test_estimator_correction_recovers_a_known_offset_between_attitude_and_gyro_integral():
+    """ATT = integral of the body rates + c(t) with a known c: the correction returns c (rad),
+    anchored at the grid's first sample."""
+    t = np.arange(0.0, 60.0, 1.0 / 200.0)
+    amp, w = 0.3, 2.0  # roll rate p = amp cos(w t), q = r = 0: roll = amp / w sin(w t), pitch and yaw rates 0
+    c_true = np.column_stack([0.02 * (1.0 - np.cos(0.3 * t)), -0.01 * np.sin(0.2 * t), 0.004 * t])
+    att = np.column_stack([amp / w * np.sin(w * t), np.zeros(len(t)), np.zeros(len(t))]) + c_true
+    body = np.column_stack([amp * np.cos(w * t), np.zeros(len(t)), np.zeros(len(t))])
+    rec = RecordedSignals(attitude=Channel(t, att, "ATT", "rad"), rates=Channel(t, body, "RATE", "rad/s"))
+    grid = np.arange(10.0, 50.0, 0.0025)
+    corr = estimator_correction(rec, grid)
+    expected = np.column_stack([np.interp(grid, t, c_true[:, i]) for i in range(3)])
+    expected -= expected[0]
+    assert np.allclose(corr.euler_rad, expected, atol=2e-5)
+    assert np.all(corr.euler_rad[0] == 0.0)
+
+
+def test_estimator_correction_is_zero_on_an_ideal_sensor_log(fast_mission):
+    """Known truth, 50 Hz logging, ideal sensors: the simulated log's attitude is the integral of
+    its rates, so the reconstructed estimator correction is ~0 (measured 0.03 / 0.03 / 0.007 deg
+    rms, against attitude errors of 0.4-1.2 deg rms) and the self-replay's fidelity is that of the
+    replay without the model; the document says which model and which attitude is compared."""
+    log = fast_mission.log()
+    with_c = replay_log(log, mode="attitude", controllers=["as_flown"], spreads=False)
+    without = replay_log(log, mode="attitude", controllers=["as_flown"], spreads=False, estimator=False)
+    assert with_c.corrections and not without.corrections
+    fid, plain = with_c.runs[0].fidelity, without.runs[0].fidelity
+    for i, axis in enumerate(("roll", "pitch", "yaw")):
+        deg = np.degrees(np.concatenate([c.euler_rad[:, i] for c in with_c.corrections]))
+        assert float(np.sqrt(np.mean(deg ** 2))) < min(0.06, 0.1 * fid[axis]["baseline_rmse"]), axis
+        assert abs(fid[axis]["ratio"] - plain[axis]["ratio"]) < 0.005, (axis, fid[axis], plain[axis])
+    doc = with_c.to_dict()["estimator"]
+    assert doc["model"].startswith("estimator-correction model") and "fidelity compares that estimate" in doc["model"]
+    assert without.to_dict()["estimator"]["model"].startswith("none")
 
 
 def test_counterfactuals_carry_spreads_over_the_plant_ranges(slow_unknown_replay):

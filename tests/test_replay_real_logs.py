@@ -108,9 +108,9 @@ def test_self_replay_runs_on_every_real_log_with_rate(self_replays):
 
 def test_median_self_replay_ratio_over_the_real_flights(self_replays):
     """The issue's goal is a median ratio <= 0.3 for roll, pitch and yaw; measured (attitude mode,
-    9 flights, 10-50 Hz RATE) roll 0.50, pitch 0.43, yaw 0.64, so that goal is not met (10 Hz
-    logging alone leaves 0.34-0.38 on roll and pitch with a perfect model); this guards what is
-    achieved (docs/replay_real_logs.md)."""
+    9 flights, 10-50 Hz RATE, estimator-correction model: the simulated estimate vs ATT) roll 0.45,
+    pitch 0.34, yaw 0.23 (without the model 0.50 / 0.43 / 0.64), so the goal is met on yaw only;
+    this guards what is achieved (docs/replay_real_logs.md)."""
     ratios = {axis: [] for axis in ("roll", "pitch", "yaw")}
     for result in self_replays.values():
         for fid in result.runs[0].flight_fidelity:
@@ -119,13 +119,14 @@ def test_median_self_replay_ratio_over_the_real_flights(self_replays):
                     ratios[axis].append(fid[axis]["ratio"])
     for axis, values in ratios.items():
         assert len(values) >= 5, axis
-        bound = {"roll": 0.6, "pitch": 0.55, "yaw": 0.75}[axis]
+        bound = {"roll": 0.5, "pitch": 0.4, "yaw": 0.3}[axis]
         assert float(np.median(values)) < bound, (axis, sorted(values))
 
 
 def test_median_full_self_replay_ratio_where_position_targets_exist():
-    """Full mode on the 4 flights with position and height targets: measured medians roll 2.57,
-    pitch 1.21, x 0.72, y 0.94, alt 0.73 (the lean angles then come from the simulated position
+    """Full mode on the 4 flights with position and height targets: measured medians roll 2.38,
+    pitch 1.15, x 0.73, y 0.93, alt 0.73 with the estimator-correction model (2.57, 1.21, 0.72,
+    0.94, 0.73 without it; the lean angles then come from the simulated position
     loop, whose errors add to the attitude's; these flights track attitude closely, so the
     baselines are small) -- the goal (<= 0.3) is not met (docs/replay_real_logs.md). This
     guards what is achieved."""
@@ -143,7 +144,7 @@ def test_median_full_self_replay_ratio_where_position_targets_exist():
                     ratios[axis].append(fid[axis]["ratio"])
     if not ratios["x"]:
         pytest.skip("no real logs with position targets and RATE")
-    bounds = {"roll": 2.8, "pitch": 1.4, "x": 0.85, "y": 1.05, "alt": 0.85}
+    bounds = {"roll": 2.5, "pitch": 1.25, "x": 0.8, "y": 1.0, "alt": 0.8}
     for axis, values in ratios.items():
         assert len(values) >= 3, axis
         assert float(np.median(values)) < bounds[axis], (axis, sorted(values))
