@@ -86,6 +86,8 @@ def _disturbance_lines(result) -> list[str]:
         lines = ["disturbance: reconstructed from the log (rms " + ", ".join(parts) + ")"]
     if extra:
         lines.append(f"extra disturbances: {extra}")
+    if result.corrections:
+        lines.append(f"attitude: {result.estimator_summary()['model']}")
     return lines
 
 
