@@ -66,7 +66,7 @@ def time_loop(controller_name: str, repeats: int) -> tuple[float, float, float]:
         wall0, cpu0 = time.perf_counter(), time.process_time()
         run_loop(int(ctrl.kernel_id), gains, np.zeros(MEM_SIZE), prepared.plant, initial_state(), times, values,
                  prepared.ext, prepared.ext_every, armed, reference.dt_s, record_every, rec, events,
-                 prepared.sensor, prepared.sens_err, prepared.ring_depth)
+                 prepared.sensor, prepared.sens_err, prepared.ring_depth, prepared.att_offset)
         wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         best_wall, best_cpu = min(best_wall, wall), min(best_cpu, cpu)
     return float(reference.time_s[-1]), best_wall, best_cpu

@@ -32,7 +32,7 @@ from flightlog.replay.controllers.hybrid_abs import hybrid_step
 from flightlog.replay.disturbances import Clearance, DisturbanceContext, DisturbanceSet, DisturbanceSeries
 from flightlog.replay.mixer import mix
 from flightlog.replay.plant import (
-    P_GROUND_D, S_PD, S_SIZE, S_VN, PlantOptions, ground_contact, pack_plant, rk4_step,
+    P_GROUND_D, S_PD, S_ROLL, S_SIZE, S_VN, PlantOptions, ground_contact, pack_plant, rk4_step,
 )
 from flightlog.replay.sensors import IDEAL, SM_SIZE, SN_ON, SensorModel, sense
 from flightlog.replay.vehicle import MAX_MOTORS, VehicleParams
@@ -181,12 +181,15 @@ _ST_SIZE = 3
 
 
 @njit(cache=True, inline="always")
-def _sense(k, x, acc, refs, armed, meas, ref, sensor, sens_err, ext_every, smem, ring):
-    """Step ``k``'s controller inputs: the measurement (state + acceleration, through the sensor
-    model when there is one) and the reference (idle while disarmed). Returns whether the motors
-    are armed."""
+def _sense(k, x, acc, refs, armed, att_offset, meas, ref, sensor, sens_err, ext_every, smem, ring):
+    """Step ``k``'s controller inputs: the measurement (state + acceleration, the attitude plus
+    ``att_offset``'s row ``k`` -- or its only row -- in rad, then through the sensor model when
+    there is one) and the reference (idle while disarmed). Returns whether the motors are armed."""
     for i in range(S_SIZE):
         meas[i] = x[i]
+    row = k if att_offset.shape[0] > 1 else 0
+    for i in range(3):
+        meas[S_ROLL + i] += att_offset[row, i]
     for i in range(3):
         meas[M_ACC + i] = acc[i]
     if sensor[SN_ON] != 0.0:
@@ -275,13 +278,14 @@ class _Buffers:
 
 @njit(cache=True)
 def run_loop(kind, gains, mem, plant, x0, time_s, refs, exts, ext_every, armed, dt, record_every, rec, events,
-             sensor, sens_err, ring_depth):
+             sensor, sens_err, ring_depth, att_offset):
     """The whole closed loop over ``len(time_s)`` steps (see module docstring).
 
     ``exts`` holds one exogenous row per ``ext_every`` steps (held in between), ``sens_err``
     the sensor model's error rows on the same grid (``flightlog.replay.sensors``; one unused row
     when ``sensor[SN_ON]`` is 0). ``events`` (length 2) receives the step index of liftoff and
-    of touchdown (-1 if none).
+    of touchdown (-1 if none). ``att_offset`` ((n, 3) or (1, 3), rad) is added to the attitude
+    the controller measures (the estimator correction, :func:`simulate`).
     """
     x = x0.copy()
     meas = np.zeros(M_SIZE)
@@ -297,7 +301,7 @@ def run_loop(kind, gains, mem, plant, x0, time_s, refs, exts, ext_every, armed, 
     ring = np.zeros((ring_depth, M_SIZE))
     _start(x, exts, plant, status, events, scratch)
     for k in range(time_s.shape[0]):
-        is_armed = _sense(k, x, acc, refs, armed, meas, ref, sensor, sens_err, ext_every, smem, ring)
+        is_armed = _sense(k, x, acc, refs, armed, att_offset, meas, ref, sensor, sens_err, ext_every, smem, ring)
         _controller_step(kind, gains, mem, meas, ref, dt, out)
         _advance(k, is_armed, out, x, acc, time_s, exts, ext_every, plant, dt, record_every, rec, status, events,
                  wcmd, mix_work, scratch, v_prev, meas)
@@ -366,6 +370,8 @@ class PreparedRun:
     options : PlantOptions
     disturbances : DisturbanceSet
     sensors : SensorModel
+    att_offset : (n, 3) or (1, 3) array
+        Added to the attitude the controller measures, rad (:func:`simulate`).
     """
 
     vehicle: VehicleParams
@@ -379,12 +385,14 @@ class PreparedRun:
     options: PlantOptions
     disturbances: DisturbanceSet
     sensors: SensorModel
+    att_offset: np.ndarray
 
 
 def prepare_run(vehicle: VehicleParams, reference: Reference, *, disturbances: DisturbanceSet | None = None,
                 sensors: SensorModel | None = None, rng: np.random.Generator | None = None,
                 plant_options: PlantOptions | None = None,
-                disturbance_rate_hz: float = DISTURBANCE_RATE_HZ) -> PreparedRun:
+                disturbance_rate_hz: float = DISTURBANCE_RATE_HZ,
+                attitude_offset_rad: np.ndarray | None = None) -> PreparedRun:
     """Draw the disturbances, then the sensor errors, from ``rng`` and pack the plant (see
     :func:`simulate` for the parameters)."""
     disturbances = disturbances or DisturbanceSet(())
@@ -394,7 +402,8 @@ def prepare_run(vehicle: VehicleParams, reference: Reference, *, disturbances: D
     times = reference.time_s[::ext_every]
     sens_err = np.ascontiguousarray(sensors.sample_errors(times, rng))
     return PreparedRun(vehicle, reference, plant, ext, ext_every, sensors.packed(reference.dt_s), sens_err,
-                       sensors.ring_depth(reference.dt_s), options, disturbances, sensors)
+                       sensors.ring_depth(reference.dt_s), options, disturbances, sensors,
+                       _attitude_offset(attitude_offset_rad, len(reference.time_s)))
 
 
 def run_prepared(controller: Controller, prepared: PreparedRun, *, x0: np.ndarray, record_every: int = 1,
@@ -414,7 +423,7 @@ def run_prepared(controller: Controller, prepared: PreparedRun, *, x0: np.ndarra
              np.asarray(x0, dtype=np.float64), np.ascontiguousarray(reference.time_s, dtype=np.float64),
              np.ascontiguousarray(reference.values), p.ext, p.ext_every,
              np.ascontiguousarray(reference.armed, dtype=np.bool_),
-             reference.dt_s, int(record_every), rec, events, p.sensor, p.sens_err, p.ring_depth)
+             reference.dt_s, int(record_every), rec, events, p.sensor, p.sens_err, p.ring_depth, p.att_offset)
     return _result(rec, events, p, controller, record_every)
 
 
@@ -422,7 +431,8 @@ def simulate(controller: Controller, vehicle: VehicleParams, reference: Referenc
              x0: np.ndarray, disturbances: DisturbanceSet | None = None,
              rng: np.random.Generator | None = None, plant_options: PlantOptions | None = None,
              record_every: int = 1, disturbance_rate_hz: float = DISTURBANCE_RATE_HZ,
-             memory0: np.ndarray | None = None, sensors: SensorModel | None = None) -> SimulationResult:
+             memory0: np.ndarray | None = None, sensors: SensorModel | None = None,
+             attitude_offset_rad: np.ndarray | None = None) -> SimulationResult:
     """Run the closed loop in the compiled kernel.
 
     Parameters
@@ -451,10 +461,26 @@ def simulate(controller: Controller, vehicle: VehicleParams, reference: Referenc
         ``controller.steady_memory(...)``); zeros by default. Compiled controllers only.
     sensors : SensorModel, optional
         What the controller measures (``flightlog.replay.sensors``); the true state by default.
+    attitude_offset_rad : (n, 3) array, optional
+        Added to the roll, pitch and yaw the controller measures at each step of ``reference``
+        (rad): the estimator correction of a log replay (``flightlog.replay.estimator``); the
+        plant and the records keep the vehicle's own attitude. None: the controller measures
+        the state.
     """
     prepared = prepare_run(vehicle, reference, disturbances=disturbances, sensors=sensors, rng=rng,
-                           plant_options=plant_options, disturbance_rate_hz=disturbance_rate_hz)
+                           plant_options=plant_options, disturbance_rate_hz=disturbance_rate_hz,
+                           attitude_offset_rad=attitude_offset_rad)
     return run_prepared(controller, prepared, x0=x0, record_every=record_every, memory0=memory0)
+
+
+def _attitude_offset(offset: np.ndarray | None, n: int) -> np.ndarray:
+    """The loop's ``att_offset`` array: ``offset`` checked to (n, 3), or one zero row."""
+    if offset is None:
+        return np.zeros((1, 3))
+    offset = np.ascontiguousarray(offset, dtype=np.float64)
+    if offset.shape != (n, 3):
+        raise ValueError(f"attitude_offset_rad must have shape ({n}, 3), got {offset.shape}")
+    return offset
 
 
 def _result(rec, events, prepared: PreparedRun, controller, record_every):
@@ -475,7 +501,8 @@ def simulate_python(controller: Controller, vehicle: VehicleParams, reference: R
                     x0: np.ndarray, disturbances: DisturbanceSet | None = None,
                     rng: np.random.Generator | None = None, plant_options: PlantOptions | None = None,
                     record_every: int = 1, disturbance_rate_hz: float = DISTURBANCE_RATE_HZ,
-                    sensors: SensorModel | None = None) -> SimulationResult:
+                    sensors: SensorModel | None = None,
+                    attitude_offset_rad: np.ndarray | None = None) -> SimulationResult:
     """The loop of :func:`simulate` with the controller stepped from Python (``controller.step``).
 
     For controllers written in Python (no compiled kernel); the loop body around the controller
@@ -484,7 +511,8 @@ def simulate_python(controller: Controller, vehicle: VehicleParams, reference: R
     Parameters as for :func:`simulate`; the controller is reset first.
     """
     prepared = prepare_run(vehicle, reference, disturbances=disturbances, sensors=sensors, rng=rng,
-                           plant_options=plant_options, disturbance_rate_hz=disturbance_rate_hz)
+                           plant_options=plant_options, disturbance_rate_hz=disturbance_rate_hz,
+                           attitude_offset_rad=attitude_offset_rad)
     return _run_python(controller, prepared, x0, record_every)
 
 
@@ -502,8 +530,8 @@ def _run_python(controller: Controller, p: PreparedRun, x0: np.ndarray, record_e
     b = _Buffers(x0, p.ring_depth)
     _start(b.x, p.ext, p.plant, b.status, events, b.scratch)
     for k in range(n):
-        is_armed = _sense(k, b.x, b.acc, refs, armed, b.meas, b.ref, p.sensor, p.sens_err, p.ext_every,
-                          b.smem, b.ring)
+        is_armed = _sense(k, b.x, b.acc, refs, armed, p.att_offset, b.meas, b.ref, p.sensor, p.sens_err,
+                          p.ext_every, b.smem, b.ring)
         out = np.ascontiguousarray(controller.step(dt, b.meas, b.ref).values, dtype=np.float64)
         _advance(k, is_armed, out, b.x, b.acc, time_s, p.ext, p.ext_every, p.plant, dt, int(record_every), rec,
                  b.status, events, b.wcmd, b.mix_work, b.scratch, b.v_prev, b.meas)
