@@ -222,3 +222,51 @@ def test_missing_records_are_noted(tmp_path):
     roll = step_responses(log, [f.flight for f in ev.flights], pairs=ev.pairs).axis("roll_rate")
     assert roll.rate_hz == pytest.approx(FS, rel=1e-3) and roll.available
     assert "25 % of the records are missing" in roll.note
+
+
+def test_report_compares_two_logs_step_responses_on_one_plot(tmp_path):
+    """``report --steps-against OTHER``: the other log's response is drawn dashed on the same plot
+    and compared with this log's; the faster loop of this log rises sooner (b - a < 0, differs)."""
+    import json
+
+    from flightlog.app.cli import main
+
+    paths = {}
+    for label, system, seed in (("before", (6, 0.7, 0.01), 11), ("after", (12, 0.4, 0.01), 12)):
+        frames = flight_frames(duration_s=150.0, land_s=130.0, params={"ATC_RAT_RLL_P": 0.1})
+        name, rate = rate_frames(150.0, 1e9, system, system, np.random.default_rng(seed))
+        frames[name] = rate
+        paths[label] = write(tmp_path / f"<b>{label}.bin", frames)
+    out = tmp_path / "after.html"
+    assert main(["report", str(paths["after"]), "--steps-against", str(paths["before"]), "-o", str(out),
+                 "--quiet"]) == 0
+    html = out.read_text(encoding="utf-8")
+    steps = html[html.index('id="steps"'):]
+    assert "<b>before.bin" not in html and "&lt;b&gt;before.bin" in steps
+    assert "Logs compared: b = this log" in steps
+    assert "stroke-dasharray" in steps[:steps.index("</section>")]
+    doc = json.loads(out.with_suffix(".json").read_text(encoding="utf-8"))
+    baseline = doc["step_response_baseline"]
+    assert baseline["log"] == "<b>before.bin"
+    roll_other = next(a for a in baseline["axes"] if a["axis"] == "roll_rate")
+    roll_this = next(a for a in doc["analysis"]["step_response"]["axes"] if a["axis"] == "roll_rate")
+    rise = [next(g for g in a["groups"] if g["phase"] == "all")["metrics"]["rise_time_s"]["value"]
+            for a in (roll_other, roll_this)]
+    for value, truth in zip(rise, ((6, 0.7, 0.01), (12, 0.4, 0.01))):
+        assert value == pytest.approx(step_metrics(*true_step(*truth), P)["rise_time_s"], rel=RISE_REL)
+    # the table row says the rise time differs, with this log faster
+    table = steps[steps.index("Logs compared: b = this log"):]
+    row = table[table.index("rise time"):table.index("</tr>", table.index("rise time"))]
+    assert row.rstrip().endswith("<td>yes</td>")
+
+
+def test_steps_against_an_unreadable_log_is_a_one_line_error(tmp_path, capsys):
+    from flightlog.app.cli import main
+
+    frames = flight_frames(duration_s=60.0, land_s=50.0)
+    log = write(tmp_path / "a.bin", frames)
+    bad = tmp_path / "other.bin"
+    bad.write_bytes(b"not a log" * 100)
+    assert main(["report", str(log), "--steps-against", str(bad), "-o", str(tmp_path / "r.html"), "--quiet"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(bad) in err[0]

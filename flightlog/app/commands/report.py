@@ -37,6 +37,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--thresholds", metavar="FILE.toml",
                    help="verdict thresholds (keys of flightlog.evaluation.verdict.VerdictThresholds, flat or in a "
                         "[verdict] table), e.g. vibration_warn_mps2 = 20")
+    p.add_argument("--steps-against", metavar="OTHER_LOG",
+                   help="another log (e.g. before a retune) whose rate-loop step responses are drawn dashed on "
+                        "the same plots and compared metric by metric with this log's")
     p.add_argument("--no-figures", action="store_true", help="tables only (faster, smaller)")
     p.add_argument("--quiet", action="store_true", help="nothing on stderr but errors")
     p.set_defaults(run=run)
@@ -96,9 +99,14 @@ def run(args: argparse.Namespace) -> int:
     say = _progress(not args.quiet and sys.stderr.isatty())
     say(f"reading {args.log}")
     log = flightlog.read(args.log)
+    other = None
+    if args.steps_against is not None:
+        say(f"reading {args.steps_against}")
+        other = flightlog.read(args.steps_against)
     html_path, json_path = write_report(log, output, phases_spec=args.phases, replay=replay,
                                         vehicle_file=args.vehicle, disturbance=args.disturbance,
-                                        figures=not args.no_figures, thresholds=thresholds, progress=say)
+                                        figures=not args.no_figures, thresholds=thresholds, progress=say,
+                                        steps_against=other)
     say("done")
     if not args.quiet:
         print(f"wrote {html_path} and {json_path}", file=sys.stderr)

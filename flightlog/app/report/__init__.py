@@ -39,17 +39,19 @@ class Report:
 def make_report(log: FlightLog, *, phases_spec: str | None = None, replay: Sequence[str] = (),
                 vehicle_file: str | None = None, disturbance: str | None = None, figures: bool = True,
                 max_figure_flights: int | None = None, thresholds: VerdictThresholds = DEFAULT_THRESHOLDS,
-                progress: Callable[[str], None] | None = None) -> Report:
+                progress: Callable[[str], None] | None = None, steps_against: FlightLog | None = None) -> Report:
     """Analyse ``log`` and render its report (no file is written).
 
     ``max_figure_flights`` limits per-flight figures to the longest flights (default
-    :data:`flightlog.app.report.context.MAX_FIGURE_FLIGHTS`); ``thresholds`` are the verdict's.
+    :data:`flightlog.app.report.context.MAX_FIGURE_FLIGHTS`); ``thresholds`` are the verdict's;
+    ``steps_against`` is another log whose rate-loop step responses are drawn beside this one's.
     The document is the ``flightlog.metrics/1`` dict with the ``flightlog.analysis/1`` document
     (verdict first) under ``"analysis"``; with ``replay`` it also has a ``"replay"`` key holding
     the replay document.
     """
     inputs = analyse(log, phases_spec=phases_spec, replay=replay, vehicle_file=vehicle_file,
-                     disturbance=disturbance, thresholds=thresholds, progress=progress)
+                     disturbance=disturbance, thresholds=thresholds, progress=progress,
+                     steps_against=steps_against)
     extra = {} if max_figure_flights is None else {"max_figure_flights": max_figure_flights}
     context = build_context(log, inputs, figures=figures, progress=progress, **extra)
     if progress is not None:

@@ -9,6 +9,7 @@ the template context. No I/O here except what the replay needs to read a ``--veh
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable, Sequence
 
@@ -17,7 +18,9 @@ from flightlog.evaluation import analysis as report_analysis
 from flightlog.evaluation.analysis import ReportAnalysis
 from flightlog.evaluation.document import Evaluation, evaluate
 from flightlog.evaluation.verdict import DEFAULT_THRESHOLDS, VerdictThresholds
+from flightlog.evaluation.phases import segment_log
 from flightlog.evaluation.signals import data_sufficiency
+from flightlog.evaluation.stepresponse import StepResponses, step_responses
 from flightlog.jsonout import json_safe
 from flightlog.log import FlightLog
 
@@ -25,6 +28,37 @@ if TYPE_CHECKING:
     from flightlog.replay.log_replay import ReplayResult
 
 logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class StepBaseline:
+    """The rate-loop step responses of another log, to compare this log's against.
+
+    Attributes
+    ----------
+    name : str
+        The other log's file name (shown on the plots; untrusted, escaped by the template).
+    sha256 : str or None
+    responses : flightlog.evaluation.stepresponse.StepResponses
+    """
+
+    name: str
+    sha256: str | None
+    responses: StepResponses
+
+    def to_dict(self) -> dict:
+        return {"log": self.name, "sha256": self.sha256, **self.responses.to_dict()}
+
+
+def step_baseline(other: FlightLog) -> StepBaseline:
+    """The step responses of ``other`` over its own flights (the same gates as this log's)."""
+    flights = segment_log(other).flights
+    try:
+        sha256 = other.source.sha256
+    except OSError:
+        sha256 = None
+    return StepBaseline(Path(other.source.path).name, sha256, step_responses(other, flights))
+
 
 @dataclass(frozen=True)
 class ReportInputs:
@@ -48,6 +82,9 @@ class ReportInputs:
     analysis : flightlog.evaluation.analysis.ReportAnalysis or None
         Verdict per flight, vibration, spectra, filters, motors, power, rate step responses and
         the parameter table (None: not computed, e.g. a hand-built input in a test).
+    step_baseline : StepBaseline or None
+        Another log's rate-loop step responses, drawn on the same plots and compared metric by
+        metric (``flightlog report --steps-against OTHER``).
     """
 
     evaluation: Evaluation
@@ -57,6 +94,7 @@ class ReportInputs:
     replay: ReplayResult | None = None
     notes: tuple[str, ...] = ()
     analysis: ReportAnalysis | None = None
+    step_baseline: StepBaseline | None = None
 
     @property
     def pairs(self) -> dict:
@@ -79,6 +117,8 @@ class ReportInputs:
             doc["analysis"] = self.analysis.to_dict()
         if self.replay_requested:
             doc["replay"] = self.replay.to_dict() if self.replay is not None else None
+        if self.step_baseline is not None:
+            doc["step_response_baseline"] = self.step_baseline.to_dict()
         return json_safe(doc)
 
 
@@ -106,13 +146,15 @@ def with_self_replay(runs: Sequence[str]) -> tuple[str, ...]:
 def analyse(log: FlightLog, *, phases_spec: str | None = None, replay: Sequence[str] = (),
             vehicle_file: str | None = None, disturbance: str | None = None,
             thresholds: VerdictThresholds = DEFAULT_THRESHOLDS,
-            progress: Callable[[str], None] | None = None) -> ReportInputs:
+            progress: Callable[[str], None] | None = None,
+            steps_against: FlightLog | None = None) -> ReportInputs:
     """Evaluate ``log`` once (and replay it when asked), keeping the typed results.
 
     A log without any desired/actual pair still gets a report: its flights come from the phase
     segmentation alone, with no metrics, and the report says why. A replay always includes the
     self-replay (:func:`with_self_replay`). ``thresholds`` are the
-    verdict's (:class:`~flightlog.evaluation.verdict.VerdictThresholds`).
+    verdict's (:class:`~flightlog.evaluation.verdict.VerdictThresholds`). ``steps_against``: another
+    log whose rate-loop step responses are drawn beside this one's (:func:`step_baseline`).
     """
     say = progress or (lambda stage: None)
     say("metrics")
@@ -135,8 +177,13 @@ def analyse(log: FlightLog, *, phases_spec: str | None = None, replay: Sequence[
         if phases_spec and result is not None:
             notes.append("the replay tables use the automatically found phases (the --phases override applies to "
                          "the tracking tables above).")
+    baseline = None
+    if steps_against is not None:
+        say("step responses of the other log")
+        baseline = step_baseline(steps_against)
     return ReportInputs(evaluation=ev, sufficiency=tuple(sufficiency), sha256=sha256,
-                        replay_requested=tuple(replay), replay=result, notes=tuple(notes), analysis=extra)
+                        replay_requested=tuple(replay), replay=result, notes=tuple(notes), analysis=extra,
+                        step_baseline=baseline)
 
 
 def _run_replay(log: FlightLog, runs: tuple[str, ...], recorded: Evaluation | None, vehicle_file: str | None,

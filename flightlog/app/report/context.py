@@ -313,7 +313,8 @@ def build_context(log: FlightLog, inputs: ReportInputs, *, figures: bool = True,
     _say(progress, "vibration, motors, step response")
     vibration = vibesection.section(analysis, ev_flights, with_figures)
     motors = motorsection.section(analysis, ev_flights, with_figures, log)
-    steps = stepsection.section(analysis.step_response if analysis is not None else None, figures)
+    steps = stepsection.section(analysis.step_response if analysis is not None else None, figures,
+                                baseline=inputs.step_baseline)
     _say(progress, "replay")
     replay = replay_section(inputs, ev_flights, figures)
     analysis_issues = [i.to_dict() for i in ev.issues] + [{"kind": "report", "message": n} for n in inputs.notes]
