@@ -86,3 +86,20 @@ def test_the_top_level_help_still_lists_every_command(capsys):
     assert main(["--help"]) == 0
     shown = capsys.readouterr().out
     assert all(name in shown for name in COMMANDS)
+
+
+def test_command_runs_blas_single_threaded_unless_the_user_says_otherwise():
+    """The command sets OPENBLAS_NUM_THREADS=1 before numpy loads (start-up: OpenBLAS's thread pool
+    is a large share of a short command); a value the user set is kept."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import flightlog.app.cli as c; c._command_environment(); import os, numpy; "
+            "print(os.environ.get('OPENBLAS_NUM_THREADS'))")
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.stdout.strip() == "1", out.stderr
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**env, "OPENBLAS_NUM_THREADS": "3"}, timeout=120)
+    assert out.stdout.strip() == "3", out.stderr

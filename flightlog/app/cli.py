@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 import traceback
 
@@ -60,7 +61,24 @@ def _command(argv: list[str]) -> str | None:
     return None
 
 
+#: environment the command sets for itself unless the user set it: numpy's OpenBLAS starts one
+#: thread per core and sizes buffers for each when numpy is imported (~60 ms of a 0.3 s
+#: ``flightlog info`` on 2 cores); the command does no large linear algebra, and batch workers
+#: running side by side should not each spawn a BLAS pool
+SINGLE_THREAD_BLAS = {"OPENBLAS_NUM_THREADS": "1"}
+
+
+def _command_environment() -> None:
+    """Apply :data:`SINGLE_THREAD_BLAS` before numpy is imported (a no-op once it is, or for a
+    variable the user set)."""
+    if "numpy" in sys.modules:
+        return
+    for name, value in SINGLE_THREAD_BLAS.items():
+        os.environ.setdefault(name, value)
+
+
 def main(argv: list[str] | None = None) -> int:
+    _command_environment()
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]  # accepted anywhere on the line
