@@ -15,7 +15,8 @@ Samples where the loop was not in control are excluded and reported as intervals
 * ``gap``: (cross-message pairs) desired samples with no actual sample close enough,
 * ``invalid``: non-finite values or a target flagged as ignored (tlog ``type_mask``),
 * ``placeholder``: a position / altitude / velocity target logged as exactly 0 throughout while
-  the actual varies, or for at least :attr:`SignalParameters.placeholder_s` while the actual is
+  the actual varies (for a position: unless the vehicle stays within ``placeholder_far`` of 0 on
+  median, which is a target of 0 it holds), or for at least :attr:`SignalParameters.placeholder_s` while the actual is
   far from 0 (ArduCopter 3.1's RTL
   final descent logs CTUN.DAlt = 0 at 15 m: the land controller tracks a climb rate, not that
   altitude), and attitude targets the loop does not follow (3.0/3.1 ATT.RollIn/PitchIn is the
@@ -665,7 +666,11 @@ def _placeholders(spec: PairSpec, td: np.ndarray, raw_des: np.ndarray, act: np.n
     zero = (raw_des == 0.0) & active & np.isfinite(act)
     out = []
     dt = _nominal_dt(td)
-    if active.sum() >= 10 and zero.sum() >= 0.95 * active.sum() and np.std(act[active]) > far / 3:
+    # a position held around 0 (a pipe's centre line, the origin) is a real target of 0; a velocity
+    # target of 0 through climbs and descents is not
+    held_at_zero = spec.unit == "m" and float(np.median(np.abs(act[active]))) <= far if active.any() else False
+    if active.sum() >= 10 and zero.sum() >= 0.95 * active.sum() and np.std(act[active]) > far / 3 \
+            and not held_at_zero:
         return [Interval(float(td[0]), float(td[-1]) + (dt if np.isfinite(dt) else 0.0),
                          f"placeholder: {spec.desired} is exactly 0 throughout while {spec.actual} varies "
                          f"(this firmware does not log the target)")]

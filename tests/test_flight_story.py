@@ -433,3 +433,26 @@ def test_noise_gets_no_bandwidth():
     r = axis_response(pair, 0, 120)
     assert r.bandwidth_hz is None and r.to_dict()["bandwidth_hz"] is None
     assert "not enough excitation (coherence" in r.note or "gain stays above" in r.note
+
+
+def test_a_position_held_at_zero_is_a_real_target_a_velocity_of_zero_through_climbs_is_not():
+    """Target exactly 0 throughout: a position the vehicle holds around 0 (a pipe's centre line) is
+    a target it tracks; the same target while the vehicle sits 3 m away, or a climb-rate target of
+    0 through climbs and descents, is a placeholder."""
+    from types import SimpleNamespace
+
+    from flightlog.evaluation.signals import DEFAULT_SIGNAL_PARAMETERS, _placeholders
+
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 200.0, 0.1)
+    active = np.ones(t.size, dtype=bool)
+    zero = np.zeros(t.size)
+    y = SimpleNamespace(unit="m", loop="xy", desired="PSCE.TPE", actual="PSCE.PE")
+    climb = SimpleNamespace(unit="m/s", loop="z", desired="CTUN.DCRt", actual="CTUN.CRt")
+    held = rng.normal(0.0, 0.3, t.size)  # std 0.3 m, median |y| 0.2 m
+    assert _placeholders(y, t, zero, held, active, DEFAULT_SIGNAL_PARAMETERS) == []
+    away = _placeholders(y, t, zero, held + 3.0, active, DEFAULT_SIGNAL_PARAMETERS)
+    assert len(away) == 1 and "exactly 0 throughout" in away[0].reason
+    rate = 0.8 * np.sin(2 * np.pi * t / 60.0)  # climbs and descents around 0
+    (iv,) = _placeholders(climb, t, zero, rate, active, DEFAULT_SIGNAL_PARAMETERS)
+    assert "CTUN.DCRt is exactly 0 throughout" in iv.reason
