@@ -354,7 +354,8 @@ def _spans_from_lift(track: HeightTrack | None, thr: ThrottleTrack, lo: float, h
             if np.isfinite(rise) and rise < p.min_flight_height_m:
                 flags.append(Flag("ground_test", t_lift, t_end,
                                   f"motors lifting for {t_end - t_lift:.1f} s ({why}) but the height rose only "
-                                  f"{rise:.2f} m ({track.source}): not a flight"))
+                                  f"{max(rise, 0.0):.2f} m above the ground level ({track.source}; a "
+                                  f"flight rises {p.min_flight_height_m:g} m or more): not a flight"))
                 continue
         else:
             ground = float("nan")

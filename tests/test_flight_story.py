@@ -175,7 +175,7 @@ def test_lift_without_a_rise_is_a_ground_test():
     log = story_log(60, lambda t: 0.02 * np.sin(t), lifting(20.0, 30.0), arm=(5.0, 55.0))
     seg = segment_log(log)
     assert seg.flights == ()
-    assert any(f.kind == "ground_test" and "rose only" in f.message for f in seg.flags)
+    assert any(f.kind == "ground_test" and "rose only" in f.message and "above the ground level" in f.message for f in seg.flags)
 
 
 # --------------------------------------------------------------------------- slow climb
