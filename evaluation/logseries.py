@@ -150,13 +150,16 @@ def instance_frames(log: FlightLog, name: str, instance_column: str | None) -> d
 
     4.1+ logs put every instance in one message with an instance column (``IMU.I``, ``VIBE.IMU``,
     ``BAT.Inst``); older logs use numbered names (``IMU``, ``IMU2``, ``IMU3``; ``BAT``, ``BAT2``).
-    Both layouts give ``{0: ..., 1: ...}`` (numbered name ``NAME2`` is instance 1).
+    Both layouts give ``{0: ..., 1: ...}`` (numbered name ``NAME2`` is instance 1). Rows whose
+    instance is missing (a log that joins both layouts: the column is NaN where the message was
+    written without it) are the single-instance layout's rows: instance 0.
     """
     out: dict[int, pd.DataFrame] = {}
     frame = frame_of(log, name)
     if frame is not None:
         if instance_column and instance_column in frame.columns:
-            inst = frame[instance_column].to_numpy()
+            inst = pd.to_numeric(frame[instance_column], errors="coerce").to_numpy(dtype=float)
+            inst = np.where(np.isfinite(inst), inst, 0.0)
             for value in np.unique(inst):
                 out[int(value)] = frame.loc[inst == value]
         else:

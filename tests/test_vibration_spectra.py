@@ -315,3 +315,18 @@ def test_real_batch_sampler_log(real_logs_dir):
     assert notch.mode == 4 and notch.harmonics == (1, 2, 3)
     tracks = notch_tracks(log, fs, *log.time_range_s)
     assert [t.source for t in tracks] == ["logged"] and tracks[0].how == "FTNS.NF"
+
+
+def test_instance_rows_of_a_log_joining_both_layouts_keep_every_row():
+    """A log that joins a 4.x file (IMU.I) and an older one (no instance column): the rows without
+    an instance are the single-instance layout's, instance 0; none is lost and nothing raises."""
+    import pandas as pd
+
+    from flightlog.evaluation.logseries import instance_frames
+
+    imu = pd.DataFrame({"time_s": np.arange(6.0), "GyrX": np.arange(6.0),
+                        "I": [0.0, 1.0, 0.0, 1.0, np.nan, np.nan]})
+    out = instance_frames({"IMU": imu}, "IMU", "I")
+    assert sorted(out) == [0, 1]
+    assert out[0]["GyrX"].tolist() == [0.0, 2.0, 4.0, 5.0] and out[1]["GyrX"].tolist() == [1.0, 3.0]
+    assert sum(len(f) for f in out.values()) == len(imu)
