@@ -68,6 +68,35 @@ def test_replay_text_prints_a_table_per_run(simulated, tmp_path):
     # every replayed run says which tuning it flew (the self-replay flies the log's own gains)
     assert "tuning hybrid: as_logged (the controller's own gains, untuned)" in text
     assert "tuning as_flown: as_logged" in text
+    assert "  the self-replay explains (ratio <= 0.3): " in text
+
+
+def test_counterfactual_rows_are_marked_where_the_self_replay_does_not_explain_the_flight():
+    """Self-replay ratio 0.2 on roll (explained) and 0.9 on pitch (not): the self-replay block names
+    both; the counterfactual marks pitch, not roll, and says what its pitch numbers describe."""
+    from types import SimpleNamespace
+
+    from flightlog.app.commands.replay import _fidelity_lines
+    from flightlog.app.replay_support import Support
+
+    def entry(ratio):
+        return {"rmse": ratio, "baseline_rmse": 1.0, "ratio": ratio, "tracking_rmse": 1.0, "n": 50, "unit": "deg"}
+
+    support = Support({(1, "roll"): 0.2, (1, "pitch"): 0.9})
+    flights = [SimpleNamespace(flight=SimpleNamespace(index=1))]
+
+    def run(role):
+        return SimpleNamespace(role=role, evaluation=SimpleNamespace(flights=flights), spread=None,
+                               flight_fidelity=[{"roll": entry(0.2), "pitch": entry(0.9)}], flight_output_fidelity=[{}])
+
+    own = "\n".join(_fidelity_lines(run("self_replay"), support))
+    assert "the self-replay explains (ratio <= 0.3): roll; not (ratio): pitch 0.9" in own
+    assert "not supported" not in own
+    other = _fidelity_lines(run("counterfactual"), support)
+    (roll,) = [line for line in other if line.lstrip().startswith("roll ")]
+    (pitch,) = [line for line in other if line.lstrip().startswith("pitch ")]
+    assert not roll.endswith("(not supported)") and pitch.endswith("(not supported)")
+    assert other[-1].startswith("  not supported by this log on pitch: the self-replay does not reproduce")
 
 
 def test_simulate_and_replay_name_the_matched_tuning_with_its_cost_and_margins(simulated, tmp_path, capsys):

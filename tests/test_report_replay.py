@@ -18,7 +18,7 @@ import pytest
 import flightlog
 from flightlog.app.report import analyse, build_context, render
 from flightlog.app.choices import RATIO_GOAL
-from flightlog.app.report.replaysection import support_of
+from flightlog.app.replay_support import support_of
 from flightlog.formats.dataflash_writer import write_dataflash
 from flightlog.jsonout import dumps, json_safe
 from flightlog.replay.disturbances import BoundedRandomTorque, ConstantTorque, DisturbanceSet

@@ -7,8 +7,10 @@ reconstructed disturbance, then per run (the recorded flight, ``as_flown`` -- th
 with ArduPilot's controllers and the log's gains -- and the counterfactual controllers) the
 tracking tables over the recorded flights and phases, the fidelity per flight and axis (rmse of
 simulated vs recorded, the setpoint's own rmse, their ratio), the output fidelity and, for every
-run, the spread of its tracking error over the plant's uncertainty ranges. ``--json`` writes the
-``flightlog.replay/2`` document.
+run, the spread of its tracking error over the plant's uncertainty ranges. The self-replay block
+says per flight which axes it explains (ratio <= ``RATIO_GOAL``); a counterfactual run marks the
+rows of the other axes "(not supported)" and says that its numbers there describe the model, not
+how this vehicle would have flown. ``--json`` writes the ``flightlog.replay/2`` document.
 """
 
 from __future__ import annotations
@@ -95,23 +97,44 @@ def _disturbance_lines(result) -> list[str]:
     return lines
 
 
-def _fidelity_lines(run) -> list[str]:
+def _fidelity_lines(run, support) -> list[str]:
+    """Per flight: the fidelity table; on the self-replay which axes it explains, on a
+    counterfactual run the axes where its numbers are not supported (the self-replay does not
+    reproduce the recorded flight there)."""
+    from flightlog.app.choices import RATIO_GOAL
+
     lines = []
     for fe, fid, out, spread in zip(run.evaluation.flights, run.flight_fidelity, run.flight_output_fidelity,
                                     run.spread or [{}] * len(run.flight_fidelity)):
-        rows = [f"  {axis:10s} {_num(v['rmse']):>8s} {_num(v['baseline_rmse']):>8s} {_num(v['ratio'], 2):>6s} "
-                f"{_num(v['tracking_rmse']):>8s} {_spread(spread.get(axis)):>17s} {v['n']:>6d} {v['unit']}"
-                for axis, v in fid.items() if v["n"]]
-        if not rows:
+        axes = [axis for axis, v in fid.items() if v["n"]]
+        if not axes:
             continue
         lines.append(f"Flight {fe.flight.index}: fidelity (rmse simulated vs recorded, baseline setpoint vs recorded, "
                      "ratio, tracking rmse setpoint vs simulated and its spread over the plant's ranges)")
         lines.append(f"  {'axis':10s} {'rmse':>8s} {'baseline':>8s} {'ratio':>6s} {'tracking':>8s} {'spread':>17s} "
                      f"{'n':>6s}")
-        lines += rows
+        unsupported = [axis for axis in axes if not support.supported(fe.flight.index, axis)]
+        for axis in axes:
+            v = fid[axis]
+            mark = "  (not supported)" if run.role == "counterfactual" and axis in unsupported else ""
+            lines.append(f"  {axis:10s} {_num(v['rmse']):>8s} {_num(v['baseline_rmse']):>8s} {_num(v['ratio'], 2):>6s} "
+                         f"{_num(v['tracking_rmse']):>8s} {_spread(spread.get(axis)):>17s} {v['n']:>6d} {v['unit']}"
+                         f"{mark}")
         if out:
             lines.append("  outputs (rmse simulated vs recorded, ratio to the recorded spread): " + ", ".join(
                 f"{axis} {_num(v['rmse'])} ({_num(v['ratio'], 2)})" for axis, v in out.items()))
+        if run.role == "self_replay":
+            explained = [axis for axis in axes if axis not in unsupported]
+            lines.append(f"  the self-replay explains (ratio <= {RATIO_GOAL:g}): "
+                         + (", ".join(explained) if explained else "no axis")
+                         + ("; not (ratio): " + ", ".join(f"{axis} {_num(support.ratios.get((fe.flight.index, axis)), 3)}"
+                                                           for axis in unsupported) if unsupported else ""))
+        elif run.role == "counterfactual" and unsupported:
+            lines.append(f"  not supported by this log on {', '.join(unsupported)}: "
+                         + (support.reason if support.reason else
+                            "the self-replay does not reproduce the recorded flight there")
+                         + "; this run's numbers on those axes, here and in the tables above, describe the model, "
+                           "not how this vehicle would have flown")
     return lines
 
 
@@ -123,6 +146,7 @@ def _spread(entry) -> str:
 
 def format_replay(result) -> str:
     """The terminal report: vehicle, disturbance, then one block per run."""
+    from flightlog.app.replay_support import support_of
     from flightlog.evaluation.tables import flight_tables
     from flightlog.replay.describe import format_windows
     from flightlog.replay.tuning import format_tuning
@@ -131,6 +155,7 @@ def format_replay(result) -> str:
              + (f" (asked for {result.requested_mode})" if result.mode != result.requested_mode else "")
              + (f"; {format_windows(result.windows_s)} s since boot" if result.windows_s else "; nothing replayed")]
     lines += _vehicle_lines(result) + _disturbance_lines(result)
+    support = support_of(result)
     blocks = [("recorded", "recorded", result.recorded, None)] + [
         (run.name, run.role.replace("_", "-"), run.evaluation, run) for run in result.runs]
     for name, role, evaluation, run in blocks:
@@ -141,7 +166,7 @@ def format_replay(result) -> str:
         for fe in evaluation.flights:
             lines.append(flight_tables(fe))
         if run is not None:
-            lines += _fidelity_lines(run)
+            lines += _fidelity_lines(run, support)
     if result.notes:
         lines.append("")
         lines.append("Notes:")

@@ -19,13 +19,13 @@ Overlays use the aligned signal pairs of each simulated run (``ReportInputs.repl
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
 from flightlog.app.choices import RATIO_GOAL
 from flightlog.app.numfmt import finite, number
+from flightlog.app.replay_support import NUMERICAL_FLOOR, Support, self_replay_run, support_of, usable_ratio
 from flightlog.app.report import flightfigures as ff
 from flightlog.app.report import plots, svg
 from flightlog.app.report import timechart as tc
@@ -35,18 +35,12 @@ from flightlog.evaluation.signals import AXIS_LABELS
 from flightlog.jsonout import json_safe
 from flightlog.replay.describe import format_disturbances, format_windows
 
-#: the run that explains the flight: ArduPilot's controllers with the log's gains
-SELF_REPLAY = "as_flown"
 #: axes in this order (paper axes first, then the rates); others after these
 AXIS_ORDER = ("x", "y", "z", "alt", "roll", "pitch", "yaw", "roll_rate", "pitch_rate", "yaw_rate")
 COMPARE_AXES = ("x", "y", "z", "alt", "roll", "pitch", "yaw")
 OVERLAY_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 #: replay figures (ratio and counterfactual bars) for at most this many flights, the longest
 MAX_FIGURE_FLIGHTS = 3
-
-#: a baseline (setpoint vs recorded) or recorded spread below this, in the axis unit, is numerical
-#: noise (a simulated flight that follows its setpoint exactly): its ratio is noise over noise, not shown
-NUMERICAL_FLOOR = 1e-9
 
 RATIO_WORDS = (f"ratio = rmse / baseline: 0 reproduces the recorded flight, 1 is no better than assuming the vehicle "
                f"followed its setpoint exactly; the goal is {RATIO_GOAL:g} or less.")
@@ -70,59 +64,6 @@ def _label(axis: str) -> str:
 
 
 # ----------------------------------------------------------------------------- support
-
-
-@dataclass(frozen=True)
-class Support:
-    """Whether the self-replay explains each flight and axis (:data:`RATIO_GOAL`).
-
-    ``ratios[(flight index, axis)]`` is the self-replay ratio (None: not measurable there);
-    ``reason`` says why nothing is supported when there is no usable self-replay.
-    """
-
-    ratios: dict
-    reason: str = ""
-
-    def supported(self, flight: int, axis: str) -> bool:
-        ratio = self.ratios.get((flight, axis))
-        return ratio is not None and ratio <= RATIO_GOAL
-
-    def why_not(self, flight: int, axis: str) -> str:
-        if self.reason:
-            return self.reason
-        ratio = self.ratios.get((flight, axis))
-        if ratio is None:
-            return "no self-replay ratio on this axis"
-        return f"self-replay ratio {number(ratio, 2)} > {RATIO_GOAL:g}"
-
-
-def usable_ratio(values: dict, denominator: str = "baseline_rmse") -> float | None:
-    """The ratio of one fidelity entry, None where it means nothing: no samples, or a
-    ``denominator`` at numerical noise (:data:`NUMERICAL_FLOOR`)."""
-    base = finite(values.get(denominator))
-    if not values.get("n") or base is None or base < NUMERICAL_FLOOR:
-        return None
-    return finite(values.get("ratio"))
-
-
-def _self_replay(result):
-    return next((run for run in result.runs if run.name == SELF_REPLAY and run.role == "self_replay"), None)
-
-
-def support_of(result) -> Support:
-    """Which flights and axes the self-replay explains (no self-replay: none, with the reason)."""
-    run = _self_replay(result)
-    if run is None:
-        still = any(r.role == "still_air" for r in result.runs)
-        reason = ("no disturbance could be reconstructed, so there is no self-replay: the simulated runs flew in "
-                  "still air and say nothing about the controllers" if still else
-                  "the self-replay (as_flown) did not run, so nothing shows that the model explains the flight")
-        return Support({}, reason)
-    ratios = {}
-    for fe, fid in zip(run.evaluation.flights, run.flight_fidelity):
-        for axis, values in fid.items():
-            ratios[(fe.index, axis)] = usable_ratio(values)
-    return Support(ratios)
 
 
 # ----------------------------------------------------------------------------- section
@@ -174,7 +115,7 @@ def _windows_sentence(windows_s: list) -> str:
 def explain_block(result, support: Support) -> dict:
     """Per flight and axis: self-replay rmse, baseline, ratio, n and PASS/FAIL; output fidelity."""
     block = {"available": False, "note": "", "words": RATIO_WORDS, "goal": RATIO_GOAL, "flights": []}
-    run = _self_replay(result)
+    run = self_replay_run(result)
     if run is None:
         block["note"] = support.reason
         return block
