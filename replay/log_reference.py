@@ -10,7 +10,8 @@ of the signals the replay reads. :func:`window_reference` builds one window's
 start.
 
 Reference channels: the attitude targets (ATT DesRoll/DesPitch/DesYaw, after ArduPilot's input
-shaping) with their Euler rates (the smoothed derivative) as the feed-forward; the logged motor
+shaping) with their Euler rates (the smoothed derivative) as the feed-forward (the yaw target's
+discontinuities -- EKF yaw resets, the 3.x overshoot limit -- left out: :func:`yaw_target_steps`); the logged motor
 throttle; in full mode the position targets (PSCN/E/D TP*, PSC, NTUN, CTUN DAlt) with DV*/DA*
 as velocity and acceleration feed-forward where logged, else the derivatives of the smoothed
 target.
@@ -47,6 +48,11 @@ MIN_WINDOW_S = 5.0
 AIRBORNE_MARGIN_S = 2.0
 #: smoothing of targets before differentiating them (feed-forward), s
 FF_SMOOTH_S = 1.0
+#: the pilot's largest yaw-rate command when the log does not say (PILOT_Y_RATE / ACRO_YAW_P x 45), deg/s
+PILOT_YAW_RATE_DEG_S = 202.5
+#: a logged yaw-target step faster than this many times the pilot's largest command is a
+#: discontinuity, not commanded motion (margin for timestamp jitter)
+YAW_STEP_MARGIN = 1.5
 
 
 @dataclass(frozen=True)
@@ -286,9 +292,39 @@ def _feedforward(log: FlightLog, t_grid: np.ndarray, pos: np.ndarray, letter: st
     return vel, _derivative(vel, dt_s, FF_SMOOTH_S)
 
 
+def pilot_yaw_rate_deg_s(params) -> float:
+    """The largest yaw rate the pilot's stick commands, deg/s: PILOT_Y_RATE (4.x), else
+    ACRO_YAW_P x 45 deg/s (3.x: STABILIZE / ALT_HOLD scale the stick's 4500 cdeg by ACRO_YAW_P),
+    else :data:`PILOT_YAW_RATE_DEG_S`."""
+    for name, scale in (("PILOT_Y_RATE", 1.0), ("ACRO_YAW_P", 45.0)):
+        value = params.get(name) if params else None
+        if value is not None and math.isfinite(float(value)) and float(value) > 0.0:
+            return float(value) * scale
+    return PILOT_YAW_RATE_DEG_S
+
+
+def yaw_target_steps(t: np.ndarray, target_deg: np.ndarray, bound_deg_s: float) -> np.ndarray:
+    """The logged yaw target (deg, unwrapped) without its discontinuities: each step between two
+    samples faster than ``bound_deg_s`` is removed (the target held across it).
+
+    ArduPilot moves its yaw target at the commanded rate, except when it shifts the target at
+    once: by the EKF's yaw reset (the heading and the target jump together; ``check_ekf_yaw_reset``
+    -> ``shift_ef_yaw_target``) and, in 3.x, when the heading runs away and the overshoot limit drags
+    the target to within its angle of the heading. Those steps are not a commanded rate, and the
+    feed-forward (the target's derivative) must not see them; the target angle itself keeps them.
+    """
+    if len(t) < 2:
+        return target_deg
+    step = np.diff(target_deg)
+    dt = np.diff(t)
+    fast = np.abs(step) > bound_deg_s * np.where(dt > 0.0, dt, np.inf)
+    return target_deg - np.concatenate([[0.0], np.cumsum(np.where(fast, step, 0.0))])
+
+
 def _attitude_channels(values: np.ndarray, pairs: dict, t_grid: np.ndarray, dt_s: float, sources: dict,
-                       notes: list[str]) -> tuple[float, float, float]:
-    """Attitude targets (rad) and their Euler rates; returns the logged attitude at the start (rad)."""
+                       notes: list[str], params=None) -> tuple[float, float, float]:
+    """Attitude targets (rad) and their Euler rates; returns the logged attitude at the start (rad).
+    The yaw feed-forward leaves out the target's discontinuities (:func:`yaw_target_steps`)."""
     start = float(t_grid[0])
     euler0 = []
     for i, (axis, col) in enumerate((("roll", R_ROLL), ("pitch", R_PITCH), ("yaw", R_YAW))):
@@ -299,7 +335,12 @@ def _attitude_channels(values: np.ndarray, pairs: dict, t_grid: np.ndarray, dt_s
         t, des, act = finite_samples(pairs[axis])
         angle = axis == "yaw"
         target = np.radians(_on_grid(t_grid, t, des, angle=angle))
-        values[:, R_ROLL_RATE + i] = _derivative(target, dt_s, 1.0 / max(pairs[axis].rate_hz, 1.0))
+        moving = target
+        if angle:
+            bound = YAW_STEP_MARGIN * pilot_yaw_rate_deg_s(params)
+            moving = np.radians(np.interp(t_grid, t, yaw_target_steps(
+                t, np.degrees(np.unwrap(np.radians(des))), bound)))
+        values[:, R_ROLL_RATE + i] = _derivative(moving, dt_s, 1.0 / max(pairs[axis].rate_hz, 1.0))
         values[:, col] = np.radians(wrap_deg(np.degrees(target))) if angle else target
         a0 = float(_actual_at(start, t, act, des, angle=angle))
         euler0.append(math.radians(float(wrap_deg(a0)) if angle else a0))
@@ -332,7 +373,7 @@ def window_reference(log: FlightLog, plan: ReplayPlan, window: ReplayWindow, rec
     start, end = window.start_s, window.end_s
     t_grid = start + np.arange(int(math.floor((end - start) / dt_s)) + 1) * dt_s
     values = np.zeros((len(t_grid), R_SIZE))
-    euler0 = _attitude_channels(values, plan.pairs, t_grid, dt_s, sources, notes)
+    euler0 = _attitude_channels(values, plan.pairs, t_grid, dt_s, sources, notes, log.params)
     if rec.throttle is not None:
         values[:, R_THROTTLE] = np.clip(rec.throttle.at(t_grid), 0.0, 1.0)
         sources["throttle"] = rec.throttle.source
