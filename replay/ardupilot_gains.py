@@ -62,7 +62,8 @@ class AsFlownGains:
     ``rat_ff`` (per rad/s), ``rat_imax`` (output units); filters ``rat_fltt_hz`` (target),
     ``rat_flte_hz`` (error), ``rat_fltd_hz`` (derivative), 0 = off. ``input_tc_s`` is the input
     shaping time constant; ``rate_ff_enable`` ArduPilot's ATC_RATE_FF_ENAB (shaping and target
-    rate feed-forward).
+    rate feed-forward); ``yaw_rate_ff_always`` the 3.3 structure that feeds the yaw target's
+    rate forward whatever ATC_RATE_FF_ENAB says.
 
     Position (NED): ``posxy_p`` 1/s, velocity PID ``velxy_p`` 1/s, ``velxy_i`` 1/s^2,
     ``velxy_d`` -, ``velxy_imax_mps2``, filters Hz, ``accel_xy_mps2`` the limit of the position
@@ -93,6 +94,7 @@ class AsFlownGains:
     rat_fltd_hz: tuple[float, float, float] = _per_axis((20.0, 20.0, 0.0))
     input_tc_s: float = 0.15
     rate_ff_enable: bool = True
+    yaw_rate_ff_always: bool = False
     posxy_p: float = 1.0
     velxy_p: float = 2.0
     velxy_i: float = 1.0
@@ -235,6 +237,8 @@ def as_flown_gains(params: Mapping[str, float], version: tuple[int, int] | None 
     if generation == "3.3":
         unit = CDEG_PER_RAD / OUTPUT_SPAN_3_3
         r.values["output_scale"] = OUTPUT_SPAN_3_3
+        r.values["yaw_rate_ff_always"] = True
+        r.sources["yaw_rate_ff_always"] = "3.3 adds the yaw rate feed-forward with ATC_RATE_FF_ENAB off"
         r.sources["output_scale"] = "3.3 rate outputs span +-4500"
         r.axes("ang_p", "STB_{}_P")
         r.axes("rat_p", "RATE_{}_P", unit)

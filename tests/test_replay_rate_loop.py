@@ -4,10 +4,52 @@ feed-forward per generation, and the logged yaw target's discontinuities (EKF ya
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
+from flightlog.replay.ardupilot_gains import as_flown_gains
+from flightlog.replay.controllers.as_flown import AsFlown
+from flightlog.replay.controllers.base import (
+    M_SIZE, MODE_ATTITUDE, O_RATE_P_D, R_MODE, R_PITCH, R_ROLL, R_SIZE, R_THROTTLE, R_YAW, R_YAW_RATE,
+)
 from flightlog.replay.log_reference import pilot_yaw_rate_deg_s, yaw_target_steps
+from flightlog.replay.plant import S_ROLL
+from flightlog.replay.vehicle import preset
+
+VEHICLE = preset("generic-quad-x")
+PARAMS_3_3 = {"RATE_RLL_P": 0.13, "RATE_RLL_I": 0.0, "RATE_RLL_D": 0.0, "RATE_PIT_P": 0.13, "RATE_YAW_P": 0.2,
+              "STB_RLL_P": 9.0, "STB_PIT_P": 9.0, "STB_YAW_P": 4.5, "ATC_RATE_FF_ENAB": 0, "ATC_ACCEL_R_MAX": 0,
+              "ATC_ACCEL_P_MAX": 0, "ATC_ACCEL_Y_MAX": 0}
+PARAMS_3_4 = {"ATC_RAT_RLL_P": 0.13, "ATC_RAT_YAW_P": 0.2, "ATC_ANG_RLL_P": 9.0, "ATC_ANG_PIT_P": 9.0,
+              "ATC_ANG_YAW_P": 4.5, "ATC_RATE_FF_ENAB": 0, "ATC_ACCEL_R_MAX": 0, "ATC_ACCEL_P_MAX": 0,
+              "ATC_ACCEL_Y_MAX": 0}
+
+
+def _rate_targets(params, roll, pitch, yaw_rate):
+    """The body rate targets of one step on zero angle errors (vehicle at the target attitude)."""
+    ctrl = AsFlown(VEHICLE, as_flown_gains(params))
+    meas = np.zeros(M_SIZE)
+    meas[S_ROLL:S_ROLL + 3] = (roll, pitch, 0.3)
+    ref = np.zeros(R_SIZE)
+    ref[R_MODE] = MODE_ATTITUDE
+    ref[R_ROLL], ref[R_PITCH], ref[R_YAW], ref[R_THROTTLE] = roll, pitch, 0.3, 0.4
+    ref[R_YAW_RATE] = yaw_rate
+    out = ctrl.step(0.0025, meas, ref)
+    return out.values[O_RATE_P_D:O_RATE_P_D + 3]
+
+
+def test_3_3_feeds_the_yaw_rate_forward_with_rate_ff_off_and_3_4_does_not():
+    phi, theta, r = math.radians(20.0), math.radians(-10.0), math.radians(60.0)
+    gains = as_flown_gains(PARAMS_3_3)
+    assert gains.generation == "3.3" and gains.yaw_rate_ff_always and not gains.rate_ff_enable
+    # the earth-frame yaw rate as body rates at the target attitude (no angle error: nothing else)
+    expected = (-math.sin(theta) * r, math.sin(phi) * math.cos(theta) * r, math.cos(theta) * math.cos(phi) * r)
+    assert _rate_targets(PARAMS_3_3, phi, theta, r) == pytest.approx(expected, abs=1e-12)
+    g34 = as_flown_gains(PARAMS_3_4)
+    assert g34.generation == "3.4-3.6" and not g34.yaw_rate_ff_always
+    assert _rate_targets(PARAMS_3_4, phi, theta, r) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
 
 
 def test_yaw_target_steps_faster_than_the_pilot_can_command_are_left_out():

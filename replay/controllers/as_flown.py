@@ -15,7 +15,10 @@ The configuration comes from the log's PARM per firmware generation
   attitude and no rate is fed forward.
 * **Angle controller.** Body-frame angle error -> ``sqrt_controller(error, ATC_ANG_*_P,
   accel/2)`` (plain P when the acceleration limit is off) plus the target's body rates,
-  limited by ATC_RATE_*_MAX.
+  limited by ATC_RATE_*_MAX. 3.3 feeds the yaw target's rate forward even with
+  ATC_RATE_FF_ENAB off (its ``angle_ef_roll_pitch_rate_ef_yaw`` adds the pilot's earth-frame
+  yaw rate, converted to body rates at the target attitude; only roll and pitch lose theirs);
+  3.4 and later feed nothing forward with it off.
 * **Rate PID** per axis (AC_PID) on the gyro through INS_GYRO_FILTER's two-pole low-pass: target filter FLTT, error filter FLTE, derivative filter FLTD,
   integrator limited to IMAX and held while the output is saturated, plus FF x target; the
   output is limited to -1..1 and becomes a torque through the frame's motor factors.
@@ -63,8 +66,8 @@ from flightlog.replay.vehicle import GRAVITY_MPS2, VehicleParams
 (G_INPUT_TC, G_FF_ENABLE, G_POSXY_P, G_VELXY_P, G_VELXY_I, G_VELXY_D, G_VELXY_FF, G_VELXY_IMAX,
  G_VELXY_FLTE, G_VELXY_FLTD, G_ACCEL_XY, G_POSZ_P, G_VELZ_P, G_VELZ_I, G_VELZ_D, G_VELZ_IMAX, G_ACCZ_P,
  G_ACCZ_I, G_ACCZ_D, G_ACCZ_IMAX, G_ACCZ_FLTE, G_ACCZ_FLTD, G_ACCEL_Z, G_THR_HOVER, G_ANGLE_MAX, G_SPEED_UP,
- G_SPEED_DN, G_ANGLE_BOOST, G_TFULL, G_GRAVITY, G_GYRO_FILT) = range(39, 70)
-G_SIZE = 70
+ G_SPEED_DN, G_ANGLE_BOOST, G_TFULL, G_GRAVITY, G_GYRO_FILT, G_YAW_FF_ALWAYS) = range(39, 71)
+G_SIZE = 71
 
 #: vertical acceleration limit of the height controller's square-root section, m/s^2
 ACCEL_Z_MPS2 = 2.5
@@ -127,7 +130,8 @@ def as_flown_step(g, mem, meas, ref, dt, out):
         throttle = clamp(ref[R_THROTTLE], 0.0, 1.0)
     # ------------------------------------------------------------- attitude target
     yaw_t = ref[R_YAW]
-    yaw_rate_t = ref[R_YAW_RATE] if ff_on else 0.0
+    yaw_ff = ff_on or g[G_YAW_FF_ALWAYS] > 0.5
+    yaw_rate_t = ref[R_YAW_RATE] if yaw_ff else 0.0
     if mode == MODE_POSITION:
         err_n = ref[R_PN] - meas[S_PN]
         err_e = ref[R_PN + 1] - meas[S_PN + 1]
@@ -195,6 +199,8 @@ def as_flown_step(g, mem, meas, ref, dt, out):
         target = sqrt_controller(err_b, g[G_ANG_P + axis], g[G_ACC_CTRL + axis], dt)
         if ff_on:
             target += _body_from_euler(roll_t, pitch_t, roll_rate_t, pitch_rate_t, yaw_rate_t, axis)
+        elif yaw_ff:
+            target += _body_from_euler(roll_t, pitch_t, 0.0, 0.0, yaw_rate_t, axis)
         lim = g[G_RATE_MAX + axis]
         if lim > 0.0:
             target = clamp(target, -lim, lim)
@@ -254,6 +260,7 @@ class AsFlown(CompiledController):
             G_ACCEL_Z: ACCEL_Z_MPS2, G_THR_HOVER: k.thr_hover, G_ANGLE_MAX: k.angle_max_rad,
             G_SPEED_UP: k.speed_up_mps, G_SPEED_DN: k.speed_dn_mps, G_ANGLE_BOOST: float(k.angle_boost),
             G_TFULL: v.max_thrust_n, G_GRAVITY: GRAVITY_MPS2, G_GYRO_FILT: k.gyro_filter_hz,
+            G_YAW_FF_ALWAYS: float(k.yaw_rate_ff_always),
         }
         for index, value in scalars.items():
             g[index] = value
