@@ -381,8 +381,9 @@ def _warm_memory(ctrl: Controller, recon: Reconstruction, plant: _Plant, rec: Re
                  ref: LogReference | None = None) -> np.ndarray | None:
     """The controller's state at the window start, as if it had been flying into the window.
 
-    ``as_flown``: the recorded controller's rate integrators, estimated from the recorded rate
-    loop over the window's first :data:`WARM_START_S` (output - P x error - FF x target); in full
+    ``as_flown``: the recorded controller's rate integrators -- as logged (PIDR/PIDP/PIDY.I at
+    the window start) where the log has them, else estimated from the recorded rate loop over
+    the window's first :data:`WARM_START_S` (output - P x error - FF x target); in full
     mode also the position loops' integrators (:func:`_position_integrators`). These and the
     plant's initial state are the only uses of recorded controller signals outside the
     reconstruction. Other controllers: in equilibrium with the mean reconstructed disturbance there
@@ -399,6 +400,9 @@ def _warm_memory(ctrl: Controller, recon: Reconstruction, plant: _Plant, rec: Re
             error = target - rec.rates.values[head]
             out = np.column_stack([rec.rate_outputs.at(t[head], i) for i in range(3)])
             values = (out - error * np.asarray(g.rat_p) - target * np.asarray(g.rat_ff)).mean(axis=0)
+            logged = rec.rate_integrators
+            if logged is not None and logged.time_s[0] <= t0 <= logged.time_s[-1]:
+                values = np.array([float(logged.at(np.array([t0]), i)[0]) for i in range(3)])
             memory = ctrl.integrator_memory(values)
             if ref is not None and ref.mode == "full":
                 found = _position_integrators(ctrl, rec, ref, t0)

@@ -4,7 +4,8 @@
 the attitude and its target (ATT, rad), the body rates, their targets and the rate controller's
 outputs (RATE, rad/s and normalised -1..1 via :attr:`AsFlownGains.output_scale`), the motor
 throttle (CTUN.ThO / ThrOut, RATE.AOut; 0..1) and the hover throttle the autopilot had learned
-(CTUN.ThH), the EKF velocity NED (XKF1 / NKF1 / EKF1, m/s; the first core; else the position
+(CTUN.ThH), the rate controller's integrators where the log has PID messages (PIDR/PIDP/PIDY.I,
+normalised like the outputs), the EKF velocity NED (XKF1 / NKF1 / EKF1, m/s; the first core; else the position
 controller's PSCN/PSCE/PSCD) and the battery voltage (BAT / CURR, V).
 
 Missing signals are ``None`` with a note saying what the replay cannot do without them.
@@ -86,6 +87,9 @@ class RecordedSignals:
     voltage : Channel or None
         Battery voltage, V.
     notes : tuple of str
+    rate_integrators : Channel or None
+        The rate PIDs' integrators roll, pitch, yaw (PIDR/PIDP/PIDY.I, normalised -1..1 like the
+        outputs), on PIDR's time base; None without all three PID messages.
     """
 
     attitude: Channel | None = None
@@ -98,12 +102,13 @@ class RecordedSignals:
     velocity: Channel | None = None
     voltage: Channel | None = None
     notes: tuple[str, ...] = field(default_factory=tuple)
+    rate_integrators: Channel | None = None
 
     def sources(self) -> dict[str, str]:
         """Signal name -> log field, for the signals found."""
         return {name: getattr(self, name).source for name in
                 ("attitude", "attitude_target", "rates", "rate_targets", "rate_outputs", "throttle", "hover_learned",
-                 "velocity", "voltage") if getattr(self, name) is not None}
+                 "velocity", "voltage", "rate_integrators") if getattr(self, name) is not None}
 
 
 def _columns(log: FlightLog, message: str, columns: tuple[str, ...], scales: tuple[float, ...],
@@ -192,7 +197,19 @@ def recorded_signals(log: FlightLog, output_scale: float = 1.0) -> RecordedSigna
         notes.append("no velocity (XKF1/NKF1/EKF1 VN/VE/VD, PSCN/PSCE/PSCD V*): the translational disturbance "
                      "cannot be reconstructed")
     voltage = _first(log, (("BAT", ("Volt",), (1.0,), "V", "Inst"), ("CURR", ("Volt",), (1.0,), "V")))
-    return RecordedSignals(attitude, target, rates, targets, outputs, throttle, hover, velocity, voltage, tuple(notes))
+    return RecordedSignals(attitude, target, rates, targets, outputs, throttle, hover, velocity, voltage, tuple(notes),
+                           _pid_integrators(log, output_scale))
+
+
+def _pid_integrators(log: FlightLog, output_scale: float) -> Channel | None:
+    """PIDR/PIDP/PIDY.I (the rate PIDs' integrators, logged in the outputs' units) per
+    normalised output unit, on PIDR's times (PIDP and PIDY interpolated there)."""
+    parts = [_columns(log, f"PID{a}", ("I",), (1.0 / output_scale,), "1") for a in ("R", "P", "Y")]
+    if any(p is None for p in parts):
+        return None
+    t = parts[0].time_s
+    values = np.column_stack([parts[0].values[:, 0]] + [np.interp(t, p.time_s, p.values[:, 0]) for p in parts[1:]])
+    return Channel(t, values, "PIDR.I,PIDP.I,PIDY.I", "1")
 
 
 def _psc_velocity(log: FlightLog) -> Channel | None:

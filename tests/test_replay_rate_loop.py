@@ -66,3 +66,52 @@ def test_yaw_target_steps_faster_than_the_pilot_can_command_are_left_out():
     assert pilot_yaw_rate_deg_s({"ACRO_YAW_P": 4.5}) == pytest.approx(202.5)
     assert pilot_yaw_rate_deg_s({"PILOT_Y_RATE": 90.0, "ACRO_YAW_P": 4.5}) == 90.0
     assert pilot_yaw_rate_deg_s({}) == 202.5
+
+
+def test_warm_start_takes_the_logged_rate_integrators_where_the_log_has_them():
+    from types import SimpleNamespace
+
+    from flightlog.replay.controllers.as_flown import _MEM_RATE
+    from flightlog.replay.kernels import PID_INTEG, PID_SLOTS
+    from flightlog.replay.log_replay import _warm_memory
+    from flightlog.replay.recorded import Channel, RecordedSignals
+
+    ctrl = AsFlown(VEHICLE, as_flown_gains(PARAMS_3_4))
+    t = np.arange(10.0, 12.0, 0.02)
+    ones = np.ones((len(t), 3))
+    target, rate, out = 0.2 * ones, 0.1 * ones, 0.05 * ones
+    recon = SimpleNamespace(time_s=np.array([10.5, 11.0]))
+
+    def integrators(rec):
+        mem = _warm_memory(ctrl, recon, None, rec)
+        return [mem[_MEM_RATE + axis * PID_SLOTS + PID_INTEG] for axis in range(3)]
+
+    base = dict(rates=Channel(t, rate, "RATE", "rad/s"), rate_targets=Channel(t, target, "RATE", "rad/s"),
+                rate_outputs=Channel(t, out, "RATE", "1"))
+    g = ctrl.gains
+    # without PID messages: output - P x error - FF x target over the window's first 0.5 s
+    expected = [0.05 - g.rat_p[i] * 0.1 - g.rat_ff[i] * 0.2 for i in range(3)]
+    assert integrators(RecordedSignals(**base)) == pytest.approx(expected, abs=1e-12)
+    # with them: the logged integrators at the window start (PIDR/PIDP/PIDY.I), not the estimate
+    logged = np.column_stack([0.01 * (t - 10.0), -0.02 * ones[:, 1], 0.003 * ones[:, 2]])
+    rec = RecordedSignals(**base, rate_integrators=Channel(t, logged, "PIDR.I,PIDP.I,PIDY.I", "1"))
+    assert integrators(rec) == pytest.approx([0.005, -0.02, 0.003], abs=1e-12)
+
+
+def test_pid_integrators_are_read_per_normalised_output_unit():
+    from types import SimpleNamespace
+
+    import pandas as pd
+
+    from flightlog.replay.recorded import _pid_integrators
+
+    t = np.array([1.0, 1.1, 1.2])
+    messages = {f"PID{a}": pd.DataFrame({"time_s": t + shift, "I": np.array([450.0, 900.0, 1350.0]) * k})
+                for a, shift, k in (("R", 0.0, 1.0), ("P", 0.05, -1.0), ("Y", 0.0, 2.0))}
+    ch = _pid_integrators(SimpleNamespace(messages=messages), 4500.0)
+    assert ch.time_s == pytest.approx(t)
+    assert ch.values[:, 0] == pytest.approx([0.1, 0.2, 0.3])
+    assert ch.values[:, 1] == pytest.approx([-0.1, -0.15, -0.25])  # PIDP interpolated onto PIDR's times
+    assert ch.values[:, 2] == pytest.approx([0.2, 0.4, 0.6])
+    del messages["PIDY"]
+    assert _pid_integrators(SimpleNamespace(messages=messages), 1.0) is None
