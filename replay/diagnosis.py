@@ -6,7 +6,8 @@ the flight, two open-loop checks tell which part is wrong:
 
 * :func:`controller_on_recorded_state` -- the **controller model**. The as-flown kernel is stepped
   on the *recorded* attitude and body rates (interpolated onto the simulation grid) with the
-  window's reference, and its rate targets and outputs are compared with RATE.RDes/PDes/YDes and
+  window's reference (without the kernel's own INS_GYRO_FILTER on an ArduPilot log: its RATE
+  body rates are already the filtered gyro the rate loop read), and its rate targets and outputs are compared with RATE.RDes/PDes/YDes and
   RATE.ROut/POut/YOut: ``ratio = rmse / std(recorded)`` per axis. Zero means ArduPilot's
   controller, as modelled, computes what the autopilot computed from the same inputs (to the
   extent the logged state, sampled at the log's rate, is the state the autopilot saw).
@@ -26,6 +27,7 @@ the third number (``ReplayRun.flight_fidelity``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -39,6 +41,7 @@ from flightlog.replay.controllers.base import (
     ControlOutput, torque_per_unit_output,
 )
 from flightlog.replay.disturbances import DisturbanceSet
+from flightlog.replay.frames import logs_plant_rates
 from flightlog.replay.identify import AXES
 from flightlog.replay.mixer import mix
 from flightlog.replay.plant import S_PN, S_ROLL, S_ROLL_RATE, S_VN, S_W0, PlantOptions, pack_plant
@@ -107,12 +110,18 @@ def step_on_recorded_state(ctrl: AsFlown, reference: Reference, rec: RecordedSig
 
 
 def controller_on_recorded_state(ctrl: AsFlown, references: Sequence[Reference], rec: RecordedSignals,
-                                 memories: Sequence[np.ndarray | None] | None = None) -> dict:
+                                 memories: Sequence[np.ndarray | None] | None = None,
+                                 gyro_filtered: bool = False) -> dict:
     """Output fidelity of the controller model on the recorded state (module docstring).
 
+    ``gyro_filtered``: the recorded body rates are already the gyro the rate loop read (after
+    INS_GYRO_FILTER: ArduPilot's RATE.R/P/Y), so the kernel steps without its own gyro filter;
+    False for a plant's rates (the simulator's logs, :func:`flightlog.replay.frames.logs_plant_rates`).
     Returns ``{"output": {axis: AxisCheck}, "rate_target": {axis: AxisCheck}}`` over the
     references' windows; ``scale`` is the recorded signal's standard deviation there.
     """
+    if gyro_filtered and ctrl.gains.gyro_filter_hz > 0.0:
+        ctrl = AsFlown(ctrl.vehicle, dataclasses.replace(ctrl.gains, gyro_filter_hz=0.0))
     memories = memories or [None] * len(references)
     times, outs = [], []
     for ref, mem0 in zip(references, memories):
@@ -273,7 +282,8 @@ def diagnose(log, horizon_s: float = 1.0) -> dict | None:
     ctrl = log_replay._controller("as_flown", plant, log, result.gains, result.identified)
     rec = log_replay.recorded_signals(log, result.gains.output_scale)
     memories = [log_replay._warm_memory(ctrl, recon, plant, rec) for recon in result.reconstructions]
-    ctrl_check = controller_on_recorded_state(ctrl, [r.reference for r in result.references], rec, memories)
+    ctrl_check = controller_on_recorded_state(ctrl, [r.reference for r in result.references], rec, memories,
+                                              gyro_filtered=not logs_plant_rates(log))
     baseline = {a: run.fidelity[a]["baseline_rmse"] for a in AXES if a in run.fidelity}
     plant_check = plant_on_recorded_outputs(plant.vehicle, result.references, result.reconstructions, rec,
                                             horizon_s, baseline)

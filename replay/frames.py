@@ -5,7 +5,8 @@ Message names, columns and units follow ArduCopter 4.x (the layouts of
 on simulated flights unchanged:
 
 * ATT ``DesRoll, Roll, DesPitch, Pitch, DesYaw, Yaw`` in deg (yaw 0-360), ``AEKF`` = 10 (SIM).
-* RATE ``RDes, R, PDes, P, YDes, Y`` in deg/s (body rates), ``ROut/POut/YOut`` the
+* RATE ``RDes, R, PDes, P, YDes, Y`` in deg/s (body rates: the plant's, before the controller's
+  gyro filter -- ArduPilot logs the filtered gyro its rate loop reads; :func:`logs_plant_rates`), ``ROut/POut/YOut`` the
   normalised outputs, ``ADes/A`` vertical acceleration target/measured in cm/s^2 up, ``AOut``
   throttle.
 * PSCN / PSCE / PSCD ``DP*, TP*, P*`` m, ``DV*, TV*, V*`` m/s, ``DA*, TA*, A*`` m/s^2, NED
@@ -47,6 +48,16 @@ def _number_of(table: Mapping[int, str], name: str) -> int:
 FIRMWARE_VERSION = (4, 5, 7)
 BUILD_COPTER = _number_of(BUILD_VEHICLES, "copter")  # VER.BU
 AEKF_SIM = 10  # ATT.AEKF: the active AHRS is the simulator
+
+
+def logs_plant_rates(log) -> bool:
+    """Whether the log's RATE body rates are a plant's rates before any gyro filter: a log this
+    simulator wrote (every ATT.AEKF is :data:`AEKF_SIM`). ArduPilot's RATE.R/P/Y are
+    ``ahrs.get_gyro()``, the gyro after INS_GYRO_FILTER that its rate loop reads."""
+    att = log.messages.get("ATT")
+    if att is None or "AEKF" not in att.columns or not len(att):
+        return False
+    return bool(np.all(att["AEKF"].to_numpy() == AEKF_SIM))
 ARM_METHOD_MAVLINK = _number_of(ARM_METHODS, "MAVLINK")
 DISARM_METHOD_LANDED = _number_of(ARM_METHODS, "LANDED")
 PWM_MIN_US, PWM_MAX_US = 1000, 2000

@@ -115,3 +115,50 @@ def test_pid_integrators_are_read_per_normalised_output_unit():
     assert ch.values[:, 2] == pytest.approx([0.2, 0.4, 0.6])
     del messages["PIDY"]
     assert _pid_integrators(SimpleNamespace(messages=messages), 1.0) is None
+
+
+def test_controller_check_on_arducopter_rates_skips_the_kernels_gyro_filter():
+    """ArduPilot's RATE body rates are the gyro after INS_GYRO_FILTER (what its rate loop reads):
+    the controller check must not filter them again; the simulator's logs carry the plant's rates."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    import pandas as pd
+
+    from flightlog.replay.diagnosis import controller_on_recorded_state
+    from flightlog.replay.frames import AEKF_SIM, logs_plant_rates
+    from flightlog.replay.recorded import Channel, RecordedSignals
+    from flightlog.replay.simulate import Reference
+
+    assert logs_plant_rates(SimpleNamespace(messages={"ATT": pd.DataFrame({"AEKF": [AEKF_SIM] * 3})}))
+    assert not logs_plant_rates(SimpleNamespace(messages={"ATT": pd.DataFrame({"AEKF": [3, 3, 3]})}))
+    assert not logs_plant_rates(SimpleNamespace(messages={"ATT": pd.DataFrame({"Roll": [0.0]})}))
+
+    gains = as_flown_gains({**PARAMS_3_4, "ATC_RAT_RLL_I": 0.0, "ATC_RAT_RLL_D": 0.004, "ATC_RAT_RLL_FILT": 20.0,
+                            "INS_GYRO_FILTER": 20.0})
+    ctrl = AsFlown(VEHICLE, gains)
+    t = np.arange(0.0, 2.0, 0.0025)
+    values = np.zeros((len(t), R_SIZE))
+    values[:, R_MODE] = MODE_ATTITUDE
+    values[:, R_THROTTLE] = 0.4
+    ref = Reference(t, values, np.ones(len(t), dtype=bool))
+    tl = t  # logged at the loop rate: no sampling error
+    w, amp = 2 * np.pi * 7.0, 0.3
+    zeros = np.zeros(len(tl))
+    wobble = np.column_stack([amp * np.sin(w * tl), zeros, zeros])  # the logged (filtered) gyro
+    # what the 3.4 rate PID computed from it: P on the error, D on its derivative through the
+    # first-order FILT low-pass at 20 Hz (gain and phase at 7 Hz), no I, no target
+    lag = math.atan(7.0 / 20.0)
+    d_term = -gains.rat_d[0] * amp * w * math.cos(lag) * np.cos(w * tl - lag)
+    out = np.column_stack([-gains.rat_p[0] * wobble[:, 0] + d_term, zeros, zeros])
+    rec = RecordedSignals(attitude=Channel(tl, np.zeros((len(tl), 3)), "ATT", "rad"),
+                          rates=Channel(tl, wobble, "RATE", "rad/s"),
+                          rate_targets=Channel(tl, np.zeros((len(tl), 3)), "RATE", "rad/s"),
+                          rate_outputs=Channel(tl, out, "RATE", "1"))
+    unfiltered = AsFlown(VEHICLE, dataclasses.replace(gains, gyro_filter_hz=0.0))
+    skip = controller_on_recorded_state(ctrl, [ref], rec, gyro_filtered=True)["output"]["roll"]
+    same = controller_on_recorded_state(unfiltered, [ref], rec)["output"]["roll"]
+    double = controller_on_recorded_state(ctrl, [ref], rec)["output"]["roll"]
+    assert skip.rmse == pytest.approx(same.rmse, rel=1e-12)
+    assert skip.ratio < 0.1  # the firmware's output, up to sampling and the discrete filter
+    assert double.ratio > 3.0 * skip.ratio  # the second filter's lag at 7 Hz is error
