@@ -32,7 +32,7 @@ from flightlog.evaluation.signals import SignalPair, signal_pairs, wrap_deg
 from flightlog.log import FlightLog
 from flightlog.replay.controllers.base import (
     MODE_ATTITUDE, MODE_POSITION, R_AN, R_MODE, R_PITCH, R_PN, R_ROLL, R_ROLL_RATE, R_SIZE, R_THROTTLE, R_VN,
-    R_YAW,
+    R_YAW, THROTTLE_CUT,
 )
 from flightlog.replay.plant import S_ROLL_RATE, PlantOptions, initial_state
 from flightlog.replay.reconstruct import euler_rates
@@ -292,6 +292,36 @@ def _feedforward(log: FlightLog, t_grid: np.ndarray, pos: np.ndarray, letter: st
     return vel, _derivative(vel, dt_s, FF_SMOOTH_S)
 
 
+#: copter modes whose pilot throttle at zero stops stabilizing (3.x): STABILIZE, ACRO
+THROTTLE_CUT_MODES = (0, 1)
+
+
+def throttle_cut(log: FlightLog, t_grid: np.ndarray) -> np.ndarray:
+    """Where the pilot's throttle input is at zero in STABILIZE or ACRO on a 3.x log (CTUN.ThI,
+    3.3 ThrIn; the nearest sample): ArduPilot's ``throttle_zero``, which there calls
+    ``set_throttle_out_unstabilized(0, true)`` -- zero throttle, rate loop relaxed onto the gyro,
+    integrators reset, no stabilization (a flip's free fall). 4.x spools to ground idle instead
+    and is left alone."""
+    cut = np.zeros(len(t_grid), dtype=bool)
+    fw = log.firmware
+    if fw is None or getattr(fw, "major", None) is None or fw.major >= 4:
+        return cut
+    column = _column(log, "CTUN", "ThI") or _column(log, "CTUN", "ThrIn")
+    if column is None:
+        return cut
+    t, pilot = column
+    nearest = np.clip(np.searchsorted(t, t_grid), 1, len(t) - 1)
+    nearest = np.where(np.abs(t[nearest - 1] - t_grid) <= np.abs(t[nearest] - t_grid), nearest - 1, nearest)
+    zero = pilot[nearest] <= 0.0
+    modes = sorted(log.modes, key=lambda m: m.time_s)
+    in_mode = np.zeros(len(t_grid), dtype=bool)
+    for i, change in enumerate(modes):
+        end = modes[i + 1].time_s if i + 1 < len(modes) else np.inf
+        if change.number in THROTTLE_CUT_MODES:
+            in_mode |= (t_grid >= change.time_s) & (t_grid < end)
+    return zero & in_mode
+
+
 def pilot_yaw_rate_deg_s(params) -> float:
     """The largest yaw rate the pilot's stick commands, deg/s: PILOT_Y_RATE (4.x), else
     ACRO_YAW_P x 45 deg/s (3.x: STABILIZE / ALT_HOLD scale the stick's 4500 cdeg by ACRO_YAW_P),
@@ -377,6 +407,11 @@ def window_reference(log: FlightLog, plan: ReplayPlan, window: ReplayWindow, rec
     if rec.throttle is not None:
         values[:, R_THROTTLE] = np.clip(rec.throttle.at(t_grid), 0.0, 1.0)
         sources["throttle"] = rec.throttle.source
+        cut = throttle_cut(log, t_grid)
+        if cut.any():
+            values[cut, R_THROTTLE] = THROTTLE_CUT
+            notes.append(f"throttle cut by the pilot (STABILIZE/ACRO, throttle input 0) for {cut.mean() * 100:.0f} % "
+                         "of the window: rate loop relaxed, no stabilization")
     else:
         values[:, R_THROTTLE] = vehicle.hover_throttle
         notes.append("no logged throttle (CTUN.ThO/ThrOut, RATE.AOut): hover thrust assumed")

@@ -45,7 +45,7 @@ from flightlog.log import FlightLog
 from flightlog.replay.ardupilot_gains import AsFlownGains, as_flown_gains
 from flightlog.replay.controllers.as_flown import AsFlown
 from flightlog.replay.controllers.base import (
-    O_OUT_ROLL, O_THROTTLE, R_AN, R_PN, R_VN, Controller, torque_per_unit_output,
+    O_OUT_ROLL, O_THROTTLE, R_AN, R_PN, R_THROTTLE, R_VN, Controller, torque_per_unit_output,
 )
 from flightlog.replay.plant import S_PN, S_ROLL
 from flightlog.replay.disturbances import DisturbanceSet
@@ -369,6 +369,13 @@ def _simulate_windows(ctrl: Controller, plant: _Plant, refs: Sequence[LogReferen
     return tuple(results)
 
 
+def _throttle_cut_span(ref: LogReference) -> tuple[np.ndarray, np.ndarray] | None:
+    """(time_s, mask) where the window's reference cuts the throttle (``THROTTLE_CUT``: the motors
+    did not stabilize, so the logged rate outputs produced no torque), None where it never does."""
+    cut = ref.reference.values[:, R_THROTTLE] < 0.0
+    return (ref.reference.time_s, cut) if cut.any() else None
+
+
 def reconstructed_disturbance_rate_hz(ref: LogReference, recon: Reconstruction | None) -> float:
     """How often a window's disturbances are sampled: at every simulation step when it flies through
     a reconstruction (its ``d`` nearly cancels the recorded effort's torque, so holding it over
@@ -627,7 +634,8 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
         with_c = corrections if corrected and corrections else [None] * len(refs)
         return [reconstruct(rec, (r.start_s, r.end_s), p.vehicle, p.effectiveness, p.hover_throttle,
                             translational=plan.mode == "full",
-                            attitude_correction=(c.time_s, c.euler_rad) if c is not None else None)
+                            attitude_correction=(c.time_s, c.euler_rad) if c is not None else None,
+                            unstabilized=_throttle_cut_span(r))
                 for r, c in zip(refs, with_c)]
 
     if ident is not None and can_reconstruct and refs and identify_by_output_error:

@@ -228,8 +228,8 @@ def rotor_accelerations(vehicle: VehicleParams, dt_s: float, outputs: np.ndarray
 
 def reconstruct(rec: RecordedSignals, window_s: tuple[float, float], vehicle: VehicleParams,
                 effectiveness_rad_s2: tuple[float, float, float], hover_throttle: float,
-                translational: bool = True, attitude_correction: tuple[np.ndarray, np.ndarray] | None = None
-                ) -> Reconstruction:
+                translational: bool = True, attitude_correction: tuple[np.ndarray, np.ndarray] | None = None,
+                unstabilized: tuple[np.ndarray, np.ndarray] | None = None) -> Reconstruction:
     """Reconstruct ``d`` (and ``D`` when ``translational``) over one gap-free window.
 
     Parameters
@@ -247,6 +247,9 @@ def reconstruct(rec: RecordedSignals, window_s: tuple[float, float], vehicle: Ve
     attitude_correction : (time_s, (n, 3) rad), optional
         The estimator correction (``flightlog.replay.estimator``): ``D``'s thrust direction is then
         that of the vehicle's attitude under that model, ATT less the correction.
+    unstabilized : (time_s, bool mask), optional
+        Where the motors did not stabilize (ArduPilot's throttle cut): the logged rate outputs
+        reached no motor there and are taken as zero.
     """
     if rec.attitude is None or rec.rates is None or rec.rate_outputs is None:
         raise ValueError("the rotational disturbance needs ATT attitude and RATE rates and outputs")
@@ -262,6 +265,9 @@ def reconstruct(rec: RecordedSignals, window_s: tuple[float, float], vehicle: Ve
     dt = 1.0 / GRID_HZ
     sigma_out = _sigma_s(rec.rate_outputs)
     u_rec = np.column_stack([_smooth_on(grid, rec.rate_outputs, i, sigma_out) for i in range(3)])
+    if unstabilized is not None:
+        t_u, mask = unstabilized
+        u_rec[np.interp(grid, t_u, mask.astype(np.float64)) > 0.5] = 0.0
     thr_rec = (_smooth_on(grid, rec.throttle, 0, _sigma_s(rec.throttle)) if rec.throttle is not None
                else np.full(len(grid), hover_throttle))
     rotor_acc, thrust_per_mass, omega_r = rotor_accelerations(vehicle, dt, u_rec, np.clip(thr_rec, 0.0, 1.0))

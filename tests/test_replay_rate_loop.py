@@ -162,3 +162,77 @@ def test_controller_check_on_arducopter_rates_skips_the_kernels_gyro_filter():
     assert skip.rmse == pytest.approx(same.rmse, rel=1e-12)
     assert skip.ratio < 0.1  # the firmware's output, up to sampling and the discrete filter
     assert double.ratio > 3.0 * skip.ratio  # the second filter's lag at 7 Hz is error
+
+
+def test_throttle_cut_relaxes_the_rate_loop_and_asks_for_no_torque():
+    """3.x STABILIZE with the pilot's throttle at zero (a flip): ArduPilot sets the rate targets
+    to the gyro, resets the rate integrators and stops stabilizing."""
+    from flightlog.replay.controllers.as_flown import _MEM_RATE
+    from flightlog.replay.controllers.base import O_OUT_ROLL, O_TAU_X, THROTTLE_CUT
+    from flightlog.replay.kernels import PID_INTEG, PID_SLOTS
+    from flightlog.replay.plant import S_ROLL_RATE
+
+    ctrl = AsFlown(VEHICLE, as_flown_gains({**PARAMS_3_3, "INS_GYRO_FILTER": 20.0}))
+    ctrl.reset()
+    ctrl._mem[:] = ctrl.integrator_memory([0.1, -0.1, 0.05])
+    meas = np.zeros(M_SIZE)
+    meas[S_ROLL:S_ROLL + 3] = (0.4, -0.2, 0.0)
+    meas[S_ROLL_RATE:S_ROLL_RATE + 3] = (3.0, -1.0, 0.5)  # Euler rates of a tumbling vehicle
+    ref = np.zeros(R_SIZE)
+    ref[R_MODE] = MODE_ATTITUDE
+    ref[R_THROTTLE] = THROTTLE_CUT
+    out = ctrl.step(0.0025, meas, ref).values
+    assert out[O_OUT_ROLL:O_OUT_ROLL + 3] == pytest.approx((0.0, 0.0, 0.0), abs=0.0)
+    assert out[O_TAU_X:O_TAU_X + 3] == pytest.approx((0.0, 0.0, 0.0), abs=0.0)
+    phi, theta = 0.4, -0.2
+    body = (3.0 - math.sin(theta) * 0.5, math.cos(phi) * -1.0 + math.sin(phi) * math.cos(theta) * 0.5,
+            -math.sin(phi) * -1.0 + math.cos(theta) * math.cos(phi) * 0.5)
+    assert out[O_RATE_P_D:O_RATE_P_D + 3] == pytest.approx(body, rel=1e-9)  # the (settled) gyro
+    assert [ctrl._mem[_MEM_RATE + a * PID_SLOTS + PID_INTEG] for a in range(3)] == [0.0, 0.0, 0.0]
+
+
+def test_throttle_cut_is_the_pilots_zero_throttle_in_stabilize_on_3x_logs():
+    from types import SimpleNamespace
+
+    import pandas as pd
+
+    from flightlog.log import ModeChange
+    from flightlog.replay.log_reference import throttle_cut
+
+    ctun = pd.DataFrame({"time_s": np.arange(0.0, 10.0, 0.1)})
+    ctun["ThI"] = np.where((ctun["time_s"] >= 2.0) & (ctun["time_s"] < 3.0), 0.0, 0.4)
+    ctun.loc[(ctun["time_s"] >= 6.0) & (ctun["time_s"] < 7.0), "ThI"] = 0.0  # zero again, in ALT_HOLD
+    modes = (ModeChange(0.0, 0, "STABILIZE"), ModeChange(5.0, 2, "ALT_HOLD"))
+    log = SimpleNamespace(messages={"CTUN": ctun}, modes=modes, firmware=SimpleNamespace(major=3, minor=4))
+    t = np.arange(1.0, 8.0, 0.0025)
+    cut = throttle_cut(log, t)
+    assert cut[(t >= 1.96) & (t < 2.94)].all()
+    assert not cut[(t < 1.94) | (t > 2.96)].any()  # the nearest sample; ALT_HOLD's zero is not a cut
+    log4 = SimpleNamespace(messages={"CTUN": ctun}, modes=modes, firmware=SimpleNamespace(major=4, minor=5))
+    assert not throttle_cut(log4, t).any()  # 4.x spools to ground idle instead
+
+
+def test_reconstruction_takes_no_torque_from_outputs_the_motors_did_not_get():
+    from flightlog.replay.recorded import Channel, RecordedSignals
+    from flightlog.replay.reconstruct import reconstruct
+
+    t = np.arange(0.0, 3.0, 0.02)
+    zeros = np.zeros((len(t), 3))
+    outputs = np.column_stack([np.full(len(t), 0.2), np.full(len(t), -0.1), np.zeros(len(t))])
+
+    def rec(out):
+        return RecordedSignals(attitude=Channel(t, zeros, "ATT", "rad"), rates=Channel(t, zeros, "RATE", "rad/s"),
+                               rate_outputs=Channel(t, out, "RATE", "1"),
+                               throttle=Channel(t, np.full((len(t), 1), 0.4), "CTUN.ThO", "1"))
+
+    args = ((0.5, 2.5), VEHICLE, (200.0, 200.0, 20.0), 0.4)
+    cut = (t, (t >= 1.0) & (t < 2.0))
+    logged = reconstruct(rec(outputs), *args, translational=False, unstabilized=cut)
+    none = reconstruct(rec(zeros), *args, translational=False)
+    full = reconstruct(rec(outputs), *args, translational=False)
+    inside = (logged.time_s > 1.2) & (logged.time_s < 1.8)  # away from the rotors' lag at the edges
+    # the torque of the logged outputs (> 10 rad/s^2 here) is gone but for the rotors' decay
+    assert logged.angular_accel_rad_s2[inside] == pytest.approx(none.angular_accel_rad_s2[inside], abs=0.05)
+    outside = logged.time_s < 0.9
+    assert logged.angular_accel_rad_s2[outside] == pytest.approx(full.angular_accel_rad_s2[outside], abs=1e-9)
+    assert abs(full.angular_accel_rad_s2[inside, 0].mean()) > 10.0  # the outputs' torque, cancelled

@@ -22,6 +22,12 @@ The configuration comes from the log's PARM per firmware generation
 * **Rate PID** per axis (AC_PID) on the gyro through INS_GYRO_FILTER's two-pole low-pass: target filter FLTT, error filter FLTE, derivative filter FLTD,
   integrator limited to IMAX and held while the output is saturated, plus FF x target; the
   output is limited to -1..1 and becomes a torque through the frame's motor factors.
+* **Throttle cut** (``MODE_ATTITUDE`` with ``R_THROTTLE`` = ``THROTTLE_CUT``: the pilot's
+  throttle at zero in 3.x STABILIZE / ACRO, e.g. through a flip): ArduPilot runs
+  ``set_throttle_out_unstabilized(0, true)`` -- the rate targets are set to the gyro, the rate
+  integrators reset and the motors stop stabilizing (3.3 ``relax_bf_rate_controller``, 3.4
+  ``relax_attitude_controllers``). The kernel then outputs no torque, holds its rate targets on
+  the measured rates and clears the rate PIDs.
 * **Horizontal position.** ``sqrt_controller`` on the position error (PSC_POSXY_P, limited by
   the loiter/waypoint acceleration) plus the velocity feed-forward -> velocity PID
   (PSC_VELXY_*) plus the acceleration feed-forward -> acceleration limited by the lean limit ->
@@ -49,13 +55,13 @@ from flightlog.jit import njit
 
 from flightlog.replay.ardupilot_gains import AsFlownGains, as_flown_gains
 from flightlog.replay.controllers.base import (
-    KERNEL_AS_FLOWN, M_ACC, MODE_ALTITUDE, MODE_IDLE, MODE_POSITION, O_AD_T, O_AE_T, O_AN_T, O_VD_T,
+    KERNEL_AS_FLOWN, M_ACC, MODE_ALTITUDE, MODE_ATTITUDE, MODE_IDLE, MODE_POSITION, O_AD_T, O_AE_T, O_AN_T, O_VD_T,
     O_VE_T, O_VN_T, R_AD, R_AN, R_PD, R_PITCH, R_PITCH_RATE, R_PN, R_ROLL, R_ROLL_RATE, R_THROTTLE, R_VD,
     R_VN, R_YAW, R_YAW_RATE, CompiledController, attitude_output, begin_step, cancelling_output,
     flat_gains, rate_integrators, rate_output, torque_per_unit_output,
 )
 from flightlog.replay.kernels import (
-    PID_INTEG, PID_SLOTS, clamp, lowpass2_step, pid_step, rate_axis, shape_angle, sqrt_controller, wrap_pi,
+    PID_DERIV, PID_ERROR, PID_INTEG, PID_SLOTS, clamp, lowpass2_step, pid_step, rate_axis, shape_angle, sqrt_controller, wrap_pi,
 )
 from flightlog.replay.plant import S_PD, S_PN, S_ROLL, S_ROLL_RATE, S_VD, S_VN
 from flightlog.replay.vehicle import GRAVITY_MPS2, VehicleParams
@@ -194,6 +200,7 @@ def as_flown_step(g, mem, meas, ref, dt, out):
     dphi = meas[S_ROLL_RATE]
     dth = meas[S_ROLL_RATE + 1]
     dpsi = meas[S_ROLL_RATE + 2]
+    relaxed = mode == MODE_ATTITUDE and ref[R_THROTTLE] < 0.0  # THROTTLE_CUT
     for axis in range(3):
         err_b = _body_from_euler(phi, theta, e_roll, e_pitch, e_yaw, axis)
         target = sqrt_controller(err_b, g[G_ANG_P + axis], g[G_ACC_CTRL + axis], dt)
@@ -206,6 +213,15 @@ def as_flown_step(g, mem, meas, ref, dt, out):
             target = clamp(target, -lim, lim)
         gyro = lowpass2_step(mem, _MEM_GYRO + 2 * axis, _body_from_euler(phi, theta, dphi, dth, dpsi, axis),
                              g[G_GYRO_FILT], dt, first)
+        if relaxed:  # throttle at zero: rate loop relaxed onto the gyro, integrators reset, no torque
+            at = _MEM_RATE + axis * PID_SLOTS
+            mem[at + PID_ERROR] = 0.0
+            mem[at + PID_DERIV] = 0.0
+            mem[at + PID_INTEG] = 0.0
+            mem[_MEM_RATE_TARGET + axis] = gyro
+            mem[_MEM_SATURATED + axis] = 0.0
+            rate_output(out, axis, 0.0, g[G_TAU_UNIT + axis], gyro)
+            continue
         u, tf = rate_axis(mem, _MEM_RATE_TARGET + axis, _MEM_RATE + axis * PID_SLOTS, target, gyro,
                           g[G_RAT_P + axis], g[G_RAT_I + axis], g[G_RAT_D + axis], g[G_RAT_FF + axis],
                           g[G_RAT_IMAX + axis], g[G_RAT_FLTT + axis], g[G_RAT_FLTE + axis], g[G_RAT_FLTD + axis],

@@ -42,6 +42,10 @@ M_SIZE = S_SIZE + 3
 # reference
 R_PN, R_PE, R_PD, R_VN, R_VE, R_VD, R_AN, R_AE, R_AD = range(9)
 R_YAW, R_ROLL, R_PITCH, R_THROTTLE, R_MODE = range(9, 14)
+#: R_THROTTLE below zero: the pilot's throttle is at zero in a mode that then stops stabilizing
+#: (ArduPilot 3.x STABILIZE / ACRO ``throttle_zero``); the motors get zero throttle and no
+#: attitude control (controllers clamp the throttle to 0; ``as_flown`` also relaxes its rate loop)
+THROTTLE_CUT = -1.0
 #: Euler-angle rates of the attitude target (feed-forward), rad/s
 R_ROLL_RATE, R_PITCH_RATE, R_YAW_RATE = range(14, 17)
 R_SIZE = 17
