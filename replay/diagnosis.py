@@ -37,7 +37,7 @@ import numpy as np
 from flightlog.replay import log_replay
 from flightlog.replay.controllers.as_flown import AsFlown, as_flown_step
 from flightlog.replay.controllers.base import (
-    M_ACC, M_SIZE, O_OUT_ROLL, O_PITCH_D, O_RATE_P_D, O_ROLL_D, O_SIZE, O_TAU_X, O_THROTTLE, O_THRUST,
+    M_ACC, M_SIZE, O_OUT_ROLL, O_PITCH_D, O_RATE_P_D, O_ROLL_D, O_SIZE, O_TAU_X, O_THROTTLE, O_THRUST, R_THROTTLE,
     ControlOutput, torque_per_unit_output,
 )
 from flightlog.replay.disturbances import DisturbanceSet
@@ -152,10 +152,13 @@ class PlaybackOutputs:
     name = "recorded_outputs"
     kernel_id = None
 
-    def __init__(self, vehicle: VehicleParams, rec: RecordedSignals, time_s: np.ndarray):
+    def __init__(self, vehicle: VehicleParams, rec: RecordedSignals, time_s: np.ndarray,
+                 unstabilized: np.ndarray | None = None):
         self._tau = torque_per_unit_output(vehicle)
         self._tfull = vehicle.max_thrust_n
         self._u = np.column_stack([rec.rate_outputs.at(time_s, i) for i in range(3)])
+        if unstabilized is not None:  # the throttle cut: the outputs reached no motor (as reconstructed)
+            self._u[unstabilized] = 0.0
         self._thr = rec.throttle.at(time_s) if rec.throttle is not None else np.full(len(time_s),
                                                                                      vehicle.hover_throttle)
         self._k = 0
@@ -238,7 +241,7 @@ def plant_on_recorded_outputs(vehicle: VehicleParams, references, reconstruction
             x0 = ref.x0.copy()
             meas = recorded_measurements(rec, t[:1])[0]
             x0[S_ROLL:S_ROLL + 6] = meas[S_ROLL:S_ROLL + 6]
-            playback = PlaybackOutputs(vehicle, rec, t)
+            playback = PlaybackOutputs(vehicle, rec, t, sub.values[:, R_THROTTLE] < 0.0)
             if rotors is None:  # the window's start: in steady state, as the reconstruction starts
                 rotors = steady_rotor_speeds(vehicle, playback.step(0.0, meas, sub.values[0]).values)
                 playback.reset()
