@@ -108,11 +108,11 @@ def test_self_replay_runs_on_every_real_log_with_rate(self_replays):
 
 def test_median_self_replay_ratio_over_the_real_flights(self_replays):
     """The issue's goal is a median ratio <= 0.3 for roll, pitch and yaw; measured (attitude mode,
-    9 flights, 10-50 Hz RATE, estimator-correction model: the simulated estimate vs ATT) roll 0.40,
-    pitch 0.33, yaw 0.17 (0.45 / 0.34 / 0.23 before the rate-loop fixes: yaw feed-forward without
-    the target's discontinuities, 3.3's yaw feed-forward, logged rate integrators; without the
-    estimator model 0.50 / 0.43 / 0.64), so the goal is met on yaw only; this guards what is
-    achieved (docs/replay_real_logs.md)."""
+    9 flights, 10-50 Hz RATE, estimator-correction model: the simulated estimate vs ATT) roll 0.33,
+    pitch 0.31, yaw 0.17 (0.45 / 0.34 / 0.23 before the rate-loop fixes: yaw feed-forward without
+    the target's discontinuities, 3.3's yaw feed-forward, logged rate integrators, the 3.x throttle
+    cut; without the estimator model 0.50 / 0.43 / 0.64), so the goal is met on yaw only; this
+    guards what is achieved (docs/replay_real_logs.md)."""
     ratios = {axis: [] for axis in ("roll", "pitch", "yaw")}
     for result in self_replays.values():
         for fid in result.runs[0].flight_fidelity:
@@ -121,7 +121,7 @@ def test_median_self_replay_ratio_over_the_real_flights(self_replays):
                     ratios[axis].append(fid[axis]["ratio"])
     for axis, values in ratios.items():
         assert len(values) >= 5, axis
-        bound = {"roll": 0.45, "pitch": 0.37, "yaw": 0.25}[axis]
+        bound = {"roll": 0.38, "pitch": 0.36, "yaw": 0.25}[axis]
         assert float(np.median(values)) < bound, (axis, sorted(values))
 
 
