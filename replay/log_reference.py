@@ -12,7 +12,7 @@ start.
 Reference channels: the attitude targets (ATT DesRoll/DesPitch/DesYaw, after ArduPilot's input
 shaping) with their Euler rates (the smoothed derivative) as the feed-forward (the yaw target's
 discontinuities -- EKF yaw resets, the 3.x overshoot limit -- left out: :func:`yaw_target_steps`); the logged motor
-throttle; in full mode the position targets (PSCN/E/D TP*, PSC, NTUN, CTUN DAlt) with DV*/DA*
+throttle, ``THROTTLE_CUT`` where a 3.x pilot's throttle is at zero in STABILIZE / ACRO (:func:`throttle_cut`); in full mode the position targets (PSCN/E/D TP*, PSC, NTUN, CTUN DAlt) with DV*/DA*
 as velocity and acceleration feed-forward where logged, else the derivatives of the smoothed
 target.
 """

@@ -41,7 +41,10 @@ It reads only the simulated state (measurement) and the reference: never a recor
 Simplifications (documented, measured by the self-replay): Euler-angle errors instead of
 ArduPilot's quaternion thrust/heading split, no gyro notch, no slew limiter (SMAX),
 no D_FF, no 3.x acceleration filter / jerk limit in the position loop, no ATC_THR_MIX (the
-mixer keeps roll/pitch first).
+mixer keeps roll/pitch first), no hold of the rate integrators on the motors' limit flags (only
+on the output's own -1..1 limit), no throttle-zero debounce and no 4.x ground idle on a throttle
+cut. The gyro filter acts on the measured rate: right for a plant's rates, twice on a log's
+RATE gyro (``flightlog.replay.diagnosis`` steps without it there; docs/replay_real_logs.md).
 """
 
 from __future__ import annotations
