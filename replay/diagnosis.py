@@ -6,7 +6,8 @@ the flight, two open-loop checks tell which part is wrong:
 
 * :func:`controller_on_recorded_state` -- the **controller model**. The as-flown kernel is stepped
   on the *recorded* attitude and body rates (interpolated onto the simulation grid) with the
-  window's reference, and its rate targets and outputs are compared with RATE.RDes/PDes/YDes and
+  window's reference (without the kernel's own INS_GYRO_FILTER on an ArduPilot log: its RATE
+  body rates are already the filtered gyro the rate loop read), and its rate targets and outputs are compared with RATE.RDes/PDes/YDes and
   RATE.ROut/POut/YOut: ``ratio = rmse / std(recorded)`` per axis. Zero means ArduPilot's
   controller, as modelled, computes what the autopilot computed from the same inputs (to the
   extent the logged state, sampled at the log's rate, is the state the autopilot saw).
@@ -26,6 +27,7 @@ the third number (``ReplayRun.flight_fidelity``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -35,10 +37,11 @@ import numpy as np
 from flightlog.replay import log_replay
 from flightlog.replay.controllers.as_flown import AsFlown, as_flown_step
 from flightlog.replay.controllers.base import (
-    M_ACC, M_SIZE, O_OUT_ROLL, O_PITCH_D, O_RATE_P_D, O_ROLL_D, O_SIZE, O_TAU_X, O_THROTTLE, O_THRUST,
+    M_ACC, M_SIZE, O_OUT_ROLL, O_PITCH_D, O_RATE_P_D, O_ROLL_D, O_SIZE, O_TAU_X, O_THROTTLE, O_THRUST, R_THROTTLE,
     ControlOutput, torque_per_unit_output,
 )
 from flightlog.replay.disturbances import DisturbanceSet
+from flightlog.replay.frames import logs_plant_rates
 from flightlog.replay.identify import AXES
 from flightlog.replay.mixer import mix
 from flightlog.replay.plant import S_PN, S_ROLL, S_ROLL_RATE, S_VN, S_W0, PlantOptions, pack_plant
@@ -107,12 +110,18 @@ def step_on_recorded_state(ctrl: AsFlown, reference: Reference, rec: RecordedSig
 
 
 def controller_on_recorded_state(ctrl: AsFlown, references: Sequence[Reference], rec: RecordedSignals,
-                                 memories: Sequence[np.ndarray | None] | None = None) -> dict:
+                                 memories: Sequence[np.ndarray | None] | None = None,
+                                 gyro_filtered: bool = False) -> dict:
     """Output fidelity of the controller model on the recorded state (module docstring).
 
+    ``gyro_filtered``: the recorded body rates are already the gyro the rate loop read (after
+    INS_GYRO_FILTER: ArduPilot's RATE.R/P/Y), so the kernel steps without its own gyro filter;
+    False for a plant's rates (the simulator's logs, :func:`flightlog.replay.frames.logs_plant_rates`).
     Returns ``{"output": {axis: AxisCheck}, "rate_target": {axis: AxisCheck}}`` over the
     references' windows; ``scale`` is the recorded signal's standard deviation there.
     """
+    if gyro_filtered and ctrl.gains.gyro_filter_hz > 0.0:
+        ctrl = AsFlown(ctrl.vehicle, dataclasses.replace(ctrl.gains, gyro_filter_hz=0.0))
     memories = memories or [None] * len(references)
     times, outs = [], []
     for ref, mem0 in zip(references, memories):
@@ -143,10 +152,13 @@ class PlaybackOutputs:
     name = "recorded_outputs"
     kernel_id = None
 
-    def __init__(self, vehicle: VehicleParams, rec: RecordedSignals, time_s: np.ndarray):
+    def __init__(self, vehicle: VehicleParams, rec: RecordedSignals, time_s: np.ndarray,
+                 unstabilized: np.ndarray | None = None):
         self._tau = torque_per_unit_output(vehicle)
         self._tfull = vehicle.max_thrust_n
         self._u = np.column_stack([rec.rate_outputs.at(time_s, i) for i in range(3)])
+        if unstabilized is not None:  # the throttle cut: the outputs reached no motor (as reconstructed)
+            self._u[unstabilized] = 0.0
         self._thr = rec.throttle.at(time_s) if rec.throttle is not None else np.full(len(time_s),
                                                                                      vehicle.hover_throttle)
         self._k = 0
@@ -229,7 +241,7 @@ def plant_on_recorded_outputs(vehicle: VehicleParams, references, reconstruction
             x0 = ref.x0.copy()
             meas = recorded_measurements(rec, t[:1])[0]
             x0[S_ROLL:S_ROLL + 6] = meas[S_ROLL:S_ROLL + 6]
-            playback = PlaybackOutputs(vehicle, rec, t)
+            playback = PlaybackOutputs(vehicle, rec, t, sub.values[:, R_THROTTLE] < 0.0)
             if rotors is None:  # the window's start: in steady state, as the reconstruction starts
                 rotors = steady_rotor_speeds(vehicle, playback.step(0.0, meas, sub.values[0]).values)
                 playback.reset()
@@ -273,7 +285,8 @@ def diagnose(log, horizon_s: float = 1.0) -> dict | None:
     ctrl = log_replay._controller("as_flown", plant, log, result.gains, result.identified)
     rec = log_replay.recorded_signals(log, result.gains.output_scale)
     memories = [log_replay._warm_memory(ctrl, recon, plant, rec) for recon in result.reconstructions]
-    ctrl_check = controller_on_recorded_state(ctrl, [r.reference for r in result.references], rec, memories)
+    ctrl_check = controller_on_recorded_state(ctrl, [r.reference for r in result.references], rec, memories,
+                                              gyro_filtered=not logs_plant_rates(log))
     baseline = {a: run.fidelity[a]["baseline_rmse"] for a in AXES if a in run.fidelity}
     plant_check = plant_on_recorded_outputs(plant.vehicle, result.references, result.reconstructions, rec,
                                             horizon_s, baseline)

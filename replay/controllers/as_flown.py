@@ -15,10 +15,19 @@ The configuration comes from the log's PARM per firmware generation
   attitude and no rate is fed forward.
 * **Angle controller.** Body-frame angle error -> ``sqrt_controller(error, ATC_ANG_*_P,
   accel/2)`` (plain P when the acceleration limit is off) plus the target's body rates,
-  limited by ATC_RATE_*_MAX.
+  limited by ATC_RATE_*_MAX. 3.3 feeds the yaw target's rate forward even with
+  ATC_RATE_FF_ENAB off (its ``angle_ef_roll_pitch_rate_ef_yaw`` adds the pilot's earth-frame
+  yaw rate, converted to body rates at the target attitude; only roll and pitch lose theirs);
+  3.4 and later feed nothing forward with it off.
 * **Rate PID** per axis (AC_PID) on the gyro through INS_GYRO_FILTER's two-pole low-pass: target filter FLTT, error filter FLTE, derivative filter FLTD,
   integrator limited to IMAX and held while the output is saturated, plus FF x target; the
   output is limited to -1..1 and becomes a torque through the frame's motor factors.
+* **Throttle cut** (``MODE_ATTITUDE`` with ``R_THROTTLE`` = ``THROTTLE_CUT``: the pilot's
+  throttle at zero in 3.x STABILIZE / ACRO, e.g. through a flip): ArduPilot runs
+  ``set_throttle_out_unstabilized(0, true)`` -- the rate targets are set to the gyro, the rate
+  integrators reset and the motors stop stabilizing (3.3 ``relax_bf_rate_controller``, 3.4
+  ``relax_attitude_controllers``). The kernel then outputs no torque, holds its rate targets on
+  the measured rates and clears the rate PIDs.
 * **Horizontal position.** ``sqrt_controller`` on the position error (PSC_POSXY_P, limited by
   the loiter/waypoint acceleration) plus the velocity feed-forward -> velocity PID
   (PSC_VELXY_*) plus the acceleration feed-forward -> acceleration limited by the lean limit ->
@@ -32,7 +41,10 @@ It reads only the simulated state (measurement) and the reference: never a recor
 Simplifications (documented, measured by the self-replay): Euler-angle errors instead of
 ArduPilot's quaternion thrust/heading split, no gyro notch, no slew limiter (SMAX),
 no D_FF, no 3.x acceleration filter / jerk limit in the position loop, no ATC_THR_MIX (the
-mixer keeps roll/pitch first).
+mixer keeps roll/pitch first), no hold of the rate integrators on the motors' limit flags (only
+on the output's own -1..1 limit), no throttle-zero debounce and no 4.x ground idle on a throttle
+cut. The gyro filter acts on the measured rate: right for a plant's rates, twice on a log's
+RATE gyro (``flightlog.replay.diagnosis`` steps without it there; docs/replay_real_logs.md).
 """
 
 from __future__ import annotations
@@ -46,13 +58,13 @@ from flightlog.jit import njit
 
 from flightlog.replay.ardupilot_gains import AsFlownGains, as_flown_gains
 from flightlog.replay.controllers.base import (
-    KERNEL_AS_FLOWN, M_ACC, MODE_ALTITUDE, MODE_IDLE, MODE_POSITION, O_AD_T, O_AE_T, O_AN_T, O_VD_T,
+    KERNEL_AS_FLOWN, M_ACC, MODE_ALTITUDE, MODE_ATTITUDE, MODE_IDLE, MODE_POSITION, O_AD_T, O_AE_T, O_AN_T, O_VD_T,
     O_VE_T, O_VN_T, R_AD, R_AN, R_PD, R_PITCH, R_PITCH_RATE, R_PN, R_ROLL, R_ROLL_RATE, R_THROTTLE, R_VD,
     R_VN, R_YAW, R_YAW_RATE, CompiledController, attitude_output, begin_step, cancelling_output,
     flat_gains, rate_integrators, rate_output, torque_per_unit_output,
 )
 from flightlog.replay.kernels import (
-    PID_INTEG, PID_SLOTS, clamp, lowpass2_step, pid_step, rate_axis, shape_angle, sqrt_controller, wrap_pi,
+    PID_DERIV, PID_ERROR, PID_INTEG, PID_SLOTS, clamp, lowpass2_step, pid_step, rate_axis, shape_angle, sqrt_controller, wrap_pi,
 )
 from flightlog.replay.plant import S_PD, S_PN, S_ROLL, S_ROLL_RATE, S_VD, S_VN
 from flightlog.replay.vehicle import GRAVITY_MPS2, VehicleParams
@@ -63,8 +75,8 @@ from flightlog.replay.vehicle import GRAVITY_MPS2, VehicleParams
 (G_INPUT_TC, G_FF_ENABLE, G_POSXY_P, G_VELXY_P, G_VELXY_I, G_VELXY_D, G_VELXY_FF, G_VELXY_IMAX,
  G_VELXY_FLTE, G_VELXY_FLTD, G_ACCEL_XY, G_POSZ_P, G_VELZ_P, G_VELZ_I, G_VELZ_D, G_VELZ_IMAX, G_ACCZ_P,
  G_ACCZ_I, G_ACCZ_D, G_ACCZ_IMAX, G_ACCZ_FLTE, G_ACCZ_FLTD, G_ACCEL_Z, G_THR_HOVER, G_ANGLE_MAX, G_SPEED_UP,
- G_SPEED_DN, G_ANGLE_BOOST, G_TFULL, G_GRAVITY, G_GYRO_FILT) = range(39, 70)
-G_SIZE = 70
+ G_SPEED_DN, G_ANGLE_BOOST, G_TFULL, G_GRAVITY, G_GYRO_FILT, G_YAW_FF_ALWAYS) = range(39, 71)
+G_SIZE = 71
 
 #: vertical acceleration limit of the height controller's square-root section, m/s^2
 ACCEL_Z_MPS2 = 2.5
@@ -127,7 +139,8 @@ def as_flown_step(g, mem, meas, ref, dt, out):
         throttle = clamp(ref[R_THROTTLE], 0.0, 1.0)
     # ------------------------------------------------------------- attitude target
     yaw_t = ref[R_YAW]
-    yaw_rate_t = ref[R_YAW_RATE] if ff_on else 0.0
+    yaw_ff = ff_on or g[G_YAW_FF_ALWAYS] > 0.5
+    yaw_rate_t = ref[R_YAW_RATE] if yaw_ff else 0.0
     if mode == MODE_POSITION:
         err_n = ref[R_PN] - meas[S_PN]
         err_e = ref[R_PN + 1] - meas[S_PN + 1]
@@ -190,16 +203,28 @@ def as_flown_step(g, mem, meas, ref, dt, out):
     dphi = meas[S_ROLL_RATE]
     dth = meas[S_ROLL_RATE + 1]
     dpsi = meas[S_ROLL_RATE + 2]
+    relaxed = mode == MODE_ATTITUDE and ref[R_THROTTLE] < 0.0  # THROTTLE_CUT
     for axis in range(3):
         err_b = _body_from_euler(phi, theta, e_roll, e_pitch, e_yaw, axis)
         target = sqrt_controller(err_b, g[G_ANG_P + axis], g[G_ACC_CTRL + axis], dt)
         if ff_on:
             target += _body_from_euler(roll_t, pitch_t, roll_rate_t, pitch_rate_t, yaw_rate_t, axis)
+        elif yaw_ff:
+            target += _body_from_euler(roll_t, pitch_t, 0.0, 0.0, yaw_rate_t, axis)
         lim = g[G_RATE_MAX + axis]
         if lim > 0.0:
             target = clamp(target, -lim, lim)
         gyro = lowpass2_step(mem, _MEM_GYRO + 2 * axis, _body_from_euler(phi, theta, dphi, dth, dpsi, axis),
                              g[G_GYRO_FILT], dt, first)
+        if relaxed:  # throttle at zero: rate loop relaxed onto the gyro, integrators reset, no torque
+            at = _MEM_RATE + axis * PID_SLOTS
+            mem[at + PID_ERROR] = 0.0
+            mem[at + PID_DERIV] = 0.0
+            mem[at + PID_INTEG] = 0.0
+            mem[_MEM_RATE_TARGET + axis] = gyro
+            mem[_MEM_SATURATED + axis] = 0.0
+            rate_output(out, axis, 0.0, g[G_TAU_UNIT + axis], gyro)
+            continue
         u, tf = rate_axis(mem, _MEM_RATE_TARGET + axis, _MEM_RATE + axis * PID_SLOTS, target, gyro,
                           g[G_RAT_P + axis], g[G_RAT_I + axis], g[G_RAT_D + axis], g[G_RAT_FF + axis],
                           g[G_RAT_IMAX + axis], g[G_RAT_FLTT + axis], g[G_RAT_FLTE + axis], g[G_RAT_FLTD + axis],
@@ -254,6 +279,7 @@ class AsFlown(CompiledController):
             G_ACCEL_Z: ACCEL_Z_MPS2, G_THR_HOVER: k.thr_hover, G_ANGLE_MAX: k.angle_max_rad,
             G_SPEED_UP: k.speed_up_mps, G_SPEED_DN: k.speed_dn_mps, G_ANGLE_BOOST: float(k.angle_boost),
             G_TFULL: v.max_thrust_n, G_GRAVITY: GRAVITY_MPS2, G_GYRO_FILT: k.gyro_filter_hz,
+            G_YAW_FF_ALWAYS: float(k.yaw_rate_ff_always),
         }
         for index, value in scalars.items():
             g[index] = value
