@@ -165,6 +165,10 @@ def test_info_armed_intervals_point_at_the_flights_they_hold():
     assert _armed_outcome({"start_s": 9.0, "end_s": 51.0}, seg) == "  -> flight #1"
     assert _armed_outcome({"start_s": 60.0, "end_s": 70.0}, seg) == "  -> no flight: motors below lift"
     assert _armed_outcome({"start_s": 80.0, "end_s": 90.0}, seg) == "  -> no flight (armed on the ground)"
+    back_to_back = {"flights": [{"index": 1, "start_s": 0.0, "end_s": 90.4},
+                                {"index": 2, "start_s": 90.4, "end_s": 173.4}], "flags": []}
+    assert _armed_outcome({"start_s": 0.0, "end_s": 90.4}, back_to_back) == "  -> flight #1"
+    assert _armed_outcome({"start_s": 90.4, "end_s": 173.4}, back_to_back) == "  -> flight #2"
     text = "\n".join(_story_lines(seg))
     assert text.count("inverted from 40 s") == 1
     assert "aborted_land: LAND left at 30 s" in text

@@ -77,7 +77,13 @@ def _armed_outcome(interval: dict, segmentation: dict | None) -> str:
         return ""
 
     def overlaps(item: dict) -> bool:
-        return item["start_s"] <= interval["end_s"] and item["end_s"] >= interval["start_s"]
+        # A shared instant is no overlap: a disarm and the next arm at one time stamp (no record
+        # between them, as across a logging gap) would name each flight under both intervals.
+        lo, hi = max(item["start_s"], interval["start_s"]), min(item["end_s"], interval["end_s"])
+        if hi > lo:
+            return True
+        point = item["start_s"] == item["end_s"] or interval["start_s"] == interval["end_s"]
+        return point and lo == hi
 
     inside = [f["index"] for f in segmentation["flights"] if overlaps(f)]
     if inside:
