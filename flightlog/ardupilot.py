@@ -331,6 +331,39 @@ MAV_TYPE_VEHICLES: dict[int, str] = {
     21: "plane", 22: "plane", 23: "plane", 24: "plane", 25: "plane", 29: "copter", 35: "copter",
 }
 
+#: Parameters only ArduCopter's helicopter motors (AP_MotorsHeli) have: swashplate, collective and
+#: rotor speed control (3.0 to 4.x spellings).
+HELI_PARAMETERS: tuple[str, ...] = ("H_SWASH_TYPE", "H_SW_TYPE", "H_COL_MIN", "H_COL_MAX", "H_RSC_MODE",
+                                     "H_SV1_POS", "H_TAIL_TYPE")
+#: FRAME_CLASS of the helicopter frames (AP_Motors_Class::motor_frame_class)
+HELI_FRAME_CLASSES: dict[int, str] = {6: "helicopter", 11: "dual helicopter", 13: "helicopter quad"}
+#: VER.BU of the traditional-helicopter build, MAV_TYPE_HELICOPTER
+HELI_BUILD, HELI_MAV_TYPE = 13, 4
+
+
+def heli_evidence(params: Mapping[str, Any], *, build: int | None = None,
+                  mav_type: int | None = None) -> str | None:
+    """Why a log is a traditional (collective-pitch) helicopter, or ``None``.
+
+    ArduCopter flies helicopters with the same modes and attitude loops as multirotors, so a
+    heli log reads like a copter log (``Firmware.vehicle`` is ``"copter"``); but its
+    ``CTUN.ThrOut`` is the collective, not the motor throttle, its outputs drive swashplate
+    servos, and lift comes from a governed rotor. The evidence, first found: ``VER.BU`` 13,
+    ``HEARTBEAT.type`` 4, a helicopter ``FRAME_CLASS``, or any of :data:`HELI_PARAMETERS`.
+    """
+    if build is not None and int(build) == HELI_BUILD:
+        return f"VER.BU {HELI_BUILD} (the traditional-helicopter build)"
+    if mav_type is not None and int(mav_type) == HELI_MAV_TYPE:
+        return f"HEARTBEAT type {HELI_MAV_TYPE} (MAV_TYPE_HELICOPTER)"
+    fc = params.get("FRAME_CLASS")
+    if fc is not None and fc == fc and int(fc) in HELI_FRAME_CLASSES:
+        return f"FRAME_CLASS {int(fc)} ({HELI_FRAME_CLASSES[int(fc)]})"
+    found = [name for name in HELI_PARAMETERS if name in params]
+    if found:
+        return f"helicopter parameters {', '.join(found[:3])}"
+    return None
+
+
 #: MAVLink FIRMWARE_VERSION_TYPE (VER.FWT) -> release type
 FIRMWARE_TYPES: dict[int, str] = {0: "dev", 64: "alpha", 128: "beta", 192: "rc", 255: "official"}
 

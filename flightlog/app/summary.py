@@ -51,6 +51,12 @@ def flights(log: FlightLog) -> list[dict]:
     ]
 
 
+def _heli(log: FlightLog) -> str | None:
+    from flightlog.evaluation.logseries import heli_evidence
+
+    return heli_evidence(log)
+
+
 def log_summary(log: FlightLog) -> dict:
     """Everything ``flightlog info --json`` prints, as plain data (NaN left to the JSON layer)."""
     start, end = log.time_range_s
@@ -58,6 +64,7 @@ def log_summary(log: FlightLog) -> dict:
         "log": {
             **log.source.to_dict(),
             "vehicle": log.vehicle,
+            "heli": _heli(log),
             "firmware": log.firmware.to_dict() if log.firmware else None,
             "start_s": start,
             "end_s": end,

@@ -107,7 +107,9 @@ def render_text(summary: dict, stats, sufficiency: list[dict], segmentation: dic
     lines = [
         f"log        {log['path']}",
         f"format     {log['format']}, {log['size_bytes']:,} bytes, sha256 {log['sha256'][:16]}",
-        f"vehicle    {log['vehicle']}",
+        f"vehicle    {log['vehicle']}" + (f", a traditional helicopter ({log['heli']}): the multirotor results "
+                                          "(lift and saturation from the throttle, motors, replay) do not apply"
+                                          if log.get("heli") else ""),
         f"firmware   {fw['string'] if fw else 'unknown'}",
         f"time       {_time(log['start_s'])} .. {_time(log['end_s'])} s since boot "
         f"({log['duration_s']:.1f} s)" if log["duration_s"] == log["duration_s"] else "time       no timed records",

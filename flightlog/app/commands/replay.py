@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 
 from flightlog.app.commands._common import check_output_file, write_text
-from flightlog.errors import UsageError
+from flightlog.errors import FlightLogError, UsageError
 from flightlog.replay.disturbance_help import SPEC_HELP
 
 MODES = ("attitude", "full")
@@ -169,6 +169,13 @@ def run(args: argparse.Namespace) -> int:
     if args.write_vehicle:
         check_output_file(args.write_vehicle, "--write-vehicle")
     log = flightlog.read(args.log)
+    from flightlog.evaluation.logseries import heli_evidence
+
+    heli = heli_evidence(log)
+    if heli:
+        raise FlightLogError(f"{args.log}: a traditional helicopter ({heli}): not replayed: the replay's plant "
+                             "is a multirotor (motor thrusts mixed into roll, pitch, yaw and lift) and does not "
+                             "model a collective-pitch rotor; 'flightlog metrics' scores its attitude tracking")
     result = replay_log(log, mode=args.mode, controllers=controllers, vehicle=vehicle,
                         disturbances=disturbances, seed=args.seed, reconstruct_disturbance=not args.still_air,
                         spreads=not args.no_spreads, identify_by_output_error=not args.quick,

@@ -1,0 +1,86 @@
+"""Traits of public logs the project had never seen (ArduPilot's LogAnalyzer examples), each on a
+small synthetic log that carries it: a traditional helicopter must be named as one and not be
+replayed as a multirotor."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import flightlog
+from flightlog.ardupilot import heli_evidence as param_evidence
+from flightlog.evaluation.logseries import heli_evidence
+from flightlog.evaluation.phases import segment_log
+from flightlog.formats.dataflash_writer import write_dataflash
+from helpers import quad_frames
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "flightlog", *args], capture_output=True, text=True,
+                          cwd=REPO, timeout=300)
+
+
+def _with_params(frames: dict[str, pd.DataFrame], extra: dict[str, float]) -> dict[str, pd.DataFrame]:
+    parm = frames["PARM"]
+    rows = pd.DataFrame({"TimeUS": np.full(len(extra), parm["TimeUS"].iloc[0], dtype=parm["TimeUS"].dtype),
+                         "Name": list(extra), "Value": np.asarray(list(extra.values()), dtype=np.float32),
+                         "Default": np.asarray(list(extra.values()), dtype=np.float32)})
+    return {**frames, "PARM": pd.concat([parm, rows], ignore_index=True)}
+
+
+@pytest.fixture(scope="module")
+def heli_log(tmp_path_factory) -> Path:
+    """The synthetic quad story with a 3.0-era helicopter's swashplate and collective parameters."""
+    path = tmp_path_factory.mktemp("heli") / "heli.bin"
+    write_dataflash(path, _with_params(quad_frames(), {"H_SWASH_TYPE": 0.0, "H_COL_MIN": 1364.0,
+                                                       "H_COL_MAX": 1678.0}))
+    return path
+
+
+@pytest.fixture(scope="module")
+def quad_log(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("quad") / "quad.bin"
+    write_dataflash(path, quad_frames())
+    return path
+
+
+def test_heli_evidence_from_params_build_and_heartbeat():
+    assert param_evidence({}) is None
+    assert param_evidence({"FRAME_CLASS": 1.0, "RATE_RLL_P": 0.1}) is None
+    assert param_evidence({"FRAME_CLASS": 6.0}) == "FRAME_CLASS 6 (helicopter)"
+    assert param_evidence({"FRAME_CLASS": 13.0}) == "FRAME_CLASS 13 (helicopter quad)"
+    assert param_evidence({"H_RSC_MODE": 2.0}) == "helicopter parameters H_RSC_MODE"
+    assert param_evidence({}, build=13).startswith("VER.BU 13")
+    assert param_evidence({}, mav_type=4).startswith("HEARTBEAT type 4")
+    assert param_evidence({}, build=2, mav_type=2) is None
+
+
+def test_heli_log_is_named_and_its_scope_stated(heli_log, quad_log):
+    log = flightlog.read(heli_log)
+    assert heli_evidence(log) == "helicopter parameters H_SWASH_TYPE, H_COL_MIN, H_COL_MAX"
+    notes = segment_log(log).notes
+    assert any(n.startswith("traditional helicopter (") and "multirotor results do not apply" in n for n in notes)
+    assert heli_evidence(flightlog.read(quad_log)) is None
+    assert not any("helicopter" in n for n in segment_log(flightlog.read(quad_log)).notes)
+
+
+def test_cli_info_says_heli_and_replay_refuses_in_one_line(heli_log, quad_log):
+    info = _cli("info", str(heli_log))
+    assert info.returncode == 0
+    vehicle = next(line for line in info.stdout.splitlines() if line.startswith("vehicle"))
+    assert "a traditional helicopter (helicopter parameters H_SWASH_TYPE" in vehicle
+    assert "do not apply" in vehicle
+    assert _cli("info", str(quad_log)).stdout.splitlines()[2].split() == ["vehicle", "copter"]
+    replay = _cli("replay", str(heli_log))
+    assert replay.returncode == 1
+    assert replay.stdout == ""
+    err = replay.stderr.strip().splitlines()
+    assert len(err) == 1 and "traditional helicopter" in err[0] and "not replayed" in err[0]
+    assert "Traceback" not in replay.stderr
