@@ -760,6 +760,20 @@ def _phases(log: FlightLog, track: HeightTrack | None, span: AirborneSpan, f_lo:
 # ----------------------------------------------------------------------------- segmentation
 
 
+def untimed_log(log: FlightLog) -> str:
+    """Why flights cannot be found in a log whose records carry no time at all, or '' (timed or empty)."""
+    t0, t1 = log.time_range_s
+    if np.isfinite(t0) and np.isfinite(t1):
+        return ""
+    records = sum(len(t) for t in log.tables.values())
+    if not records:
+        return ""
+    armed = sum(1 for a in log.arming if a.armed)
+    return (f"no time base: none of the {records:,} records carries a time (TimeUS, TimeMS or GPS time; "
+            f"a 3.0-era log without a GPS fix), so arming ({armed} arm record(s)), flights and phases "
+            "cannot be placed in time: no flight is reported, which does not mean the vehicle did not fly")
+
+
 def _intervals(log: FlightLog, notes: list[str]) -> tuple[list[ArmedInterval], bool]:
     intervals = list(armed_intervals(log))
     if intervals:
@@ -826,6 +840,9 @@ def segment_log(log: FlightLog, params: PhaseParameters = DEFAULT_PHASE_PARAMETE
     """Flights and phases of ``log``, notes on what was assumed, and the flags outside flights."""
     p = params
     notes: list[str] = []
+    untimed = untimed_log(log)
+    if untimed:
+        return Segmentation((), (untimed,))
     intervals, no_arming = _intervals(log, notes)
     if not intervals:
         return Segmentation((), ("empty log: no flights",))

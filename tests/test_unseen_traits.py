@@ -84,3 +84,43 @@ def test_cli_info_says_heli_and_replay_refuses_in_one_line(heli_log, quad_log):
     err = replay.stderr.strip().splitlines()
     assert len(err) == 1 and "traditional helicopter" in err[0] and "not replayed" in err[0]
     assert "Traceback" not in replay.stderr
+
+
+# --------------------------------------------------------------------------- a log without any time
+
+
+def _untimed_301_log(path: Path) -> Path:
+    """An ArduCopter 3.0.1-style text log without a GPS fix (underpowered.log): no TimeMS, no GPS
+    record, so nothing carries a time; it arms (EV 10), climbs to 5 m and lands, then disarms (EV 11)."""
+    lines = ["ArduCopter V3.0.1", "Free RAM: 1500", "APM 2",
+             "FMT, 128, 89, FMT, BBnNZ, Type,Length,Name,Format,Columns",
+             "FMT, 1, 17, ATT, ccccCC, RollIn,Roll,PitchIn,Pitch,YawIn,Yaw",
+             "FMT, 4, 21, CTUN, hcefchhhh, ThrIn,SonAlt,BarAlt,WPAlt,NavThr,AngBst,CRate,ThrOut,DCRate",
+             "FMT, 10, 4, EV, B, Id",
+             "FMT, 11, 5, MODE, Mh, Mode,ThrCrs",
+             "MODE, STABILIZE, 0", "EV, 10"]
+    for k in range(600):
+        alt = 5.0 * min(1.0, max(0.0, (k - 100) / 100.0, 0.0)) * (1.0 if k < 400 else max(0.0, (500 - k) / 100.0))
+        thr = 700 if 100 <= k < 500 else 0
+        lines += ["ATT, 0, 0.5, 0, -0.3, 0, 90", f"CTUN, {thr}, 0, {alt:.2f}, 0, 0, 0, 0, {thr}, 0"]
+    lines.append("EV, 11")
+    path.write_text("\r\n".join(lines) + "\r\n")
+    return path
+
+
+def test_untimed_log_says_why_no_flight_is_found(tmp_path):
+    """No record carries a time: arming and flights cannot be placed. The tool says so instead of
+    'empty log' (metrics) and 'no arming records' (info), which were both untrue."""
+    path = _untimed_301_log(tmp_path / "untimed.log")
+    log = flightlog.read(path)
+    assert len(log.arming) == 2 and not np.isfinite(log.time_range_s[0])
+    (note,) = segment_log(log).notes
+    assert note.startswith("no time base") and "1 arm record" in note
+    info = _cli("info", str(path))
+    assert info.returncode == 0, info.stderr
+    assert "none placed: 1 arm record(s), but no record carries a time" in info.stdout
+    assert "none (no time base: flights cannot be found)" in info.stdout
+    assert "no arming records" not in info.stdout
+    metrics = _cli("metrics", str(path))
+    assert metrics.returncode == 0, metrics.stderr
+    assert "no time base" in metrics.stdout and "empty log" not in metrics.stdout

@@ -44,10 +44,12 @@ def message_stats(log: FlightLog) -> list[MessageStats]:
 
 
 def flights(log: FlightLog) -> list[dict]:
-    """Arm-to-disarm intervals as dicts with index (from 1, as in the metrics), start_s, end_s, duration_s."""
+    """Arm-to-disarm intervals as dicts with index (from 1, as in the metrics), start_s, end_s, duration_s.
+    None in a log whose records carry no time (every bound NaN: nothing can be placed)."""
     return [
         {"index": i, "start_s": a, "end_s": b, "duration_s": b - a}
         for i, (a, b) in enumerate(log.armed_intervals(), start=1)
+        if a == a or b == b
     ]
 
 

@@ -60,7 +60,8 @@ def _story_lines(seg: dict) -> list[str]:
             if g["kind"] in STORY_FLAGS and g["message"] != f["ending_reason"]:
                 lines.append(f"       {g['kind']}: {g['message']}")
     if not seg["flights"]:
-        lines.append("  none")
+        untimed = [n for n in seg.get("notes", ()) if n.startswith("no time base")]
+        lines.append("  none (no time base: flights cannot be found)" if untimed else "  none")
     outside = seg["flags"]
     if outside:
         lines.append(f"  outside the flights ({len(outside)} flags):")
@@ -121,7 +122,14 @@ def render_text(summary: dict, stats, sufficiency: list[dict], segmentation: dic
         lines.append(f"  {f['start_s']:9.2f} .. {f['end_s']:9.2f} s  ({f['duration_s']:.1f} s)"
                      f"{_armed_outcome(f, segmentation)}")
     if not summary["flights"]:
-        lines.append("  none (no arming records: the whole log was searched for airborne time)")
+        armed = sum(1 for a in summary["arming"] if a["armed"])
+        if armed and summary["log"]["duration_s"] != summary["log"]["duration_s"]:
+            lines.append(f"  none placed: {armed} arm record(s), but no record carries a time "
+                         "(no TimeUS/TimeMS, no GPS time): arming and flights cannot be placed")
+        elif summary["arming"]:
+            lines.append("  none (no arm-to-disarm interval in the arming records)")
+        else:
+            lines.append("  none (no arming records: the whole log was searched for airborne time)")
     if segmentation is not None:
         lines += _story_lines(segmentation)
     lines += ["", "modes"]
