@@ -25,6 +25,8 @@ crash, aborted_land and ground_test, the signal pairs placeholder_setpoint and l
 
 from __future__ import annotations
 
+import re
+
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -149,19 +151,65 @@ def saturation_flags(log: FlightLog, min_s: float = 0.5) -> list[Flag]:
             flags.append(Flag("saturation", a, b, "throttle limited below full (MOTB.ThLimit < 1)"))
     rcou = log.table("RCOU")
     if rcou is None or len(rcou) == 0:
-        return flags
+        mot = log.table("MOT")
+        if mot is not None and len(mot) and all(f"Mot{n}" in mot.columns for n in range(1, 5)):
+            return flags + _pwm_saturation(log, mot, tuple(c for c in mot.columns if re.fullmatch(r"Mot\d+", c)),
+                                           "MOT", min_s)
+        return flags + _throttle_out_saturation(log, min_s)
     cols = next((c for c in (("C1", "C2", "C3", "C4"), ("Ch1", "Ch2", "Ch3", "Ch4"), ("Chan1", "Chan2", "Chan3", "Chan4"))
                  if all(x in rcou.columns for x in c)), None)
     if cols is None:
         return flags
+    return flags + _pwm_saturation(log, rcou, cols, "RCOU", min_s)
+
+
+def _sinking(log: FlightLog, a: float, b: float) -> str:
+    """', while sinking at X m/s: ...' when the 3.x CTUN climb rate (CRate, cm/s) over [a, b] is
+    negative on average (the lift is all used and the vehicle still cannot hold its height), else ''."""
+    ctun = log.table("CTUN")
+    if ctun is None or "CRate" not in ctun.columns:
+        return ""
+    t = ctun.numbers("time_s")
+    inside = (t >= a) & (t <= b)
+    crate = ctun.numbers("CRate")[inside]
+    crate = crate[np.isfinite(crate)]
+    if not crate.size or np.mean(crate) >= 0:
+        return ""
+    return (f", while sinking at {-np.mean(crate) / 100.0:.2f} m/s on average (CTUN.CRate): "
+            "the vehicle cannot hold its height at full output (underpowered or overloaded)")
+
+
+def _throttle_out_saturation(log: FlightLog, min_s: float) -> list[Flag]:
+    """Without motor outputs (a 3.0-era LOG_BITMASK without MOTORS): the throttle the controller
+    sends, CTUN.ThrOut (0..1000), at THR_MAX. Not for a helicopter, whose ThrOut is the collective."""
+    ctun = log.table("CTUN")
+    if ctun is None or "ThrOut" not in ctun.columns or not len(ctun):
+        return []
+    from flightlog.evaluation.logseries import heli_evidence  # logseries imports this module's neighbours
+
+    if heli_evidence(log):
+        return []
+    thr_max = log.params.get("THR_MAX", 1000.0)
+    if not (thr_max and 0 < thr_max <= 1000):
+        thr_max = 1000.0
+    t = ctun.numbers("time_s")
+    at_max = ctun.numbers("ThrOut") >= float(thr_max) - 1.0
+    return [Flag("saturation", a, b, f"throttle output at its maximum (CTUN.ThrOut >= THR_MAX {thr_max:.0f}; no "
+                                     f"motor outputs logged){_sinking(log, a, b)}")
+            for a, b in _timed_runs(t, at_max, min_s)]
+
+
+def _pwm_saturation(log: FlightLog, table, cols: tuple[str, ...], name: str, min_s: float) -> list[Flag]:
+    flags: list[Flag] = []
+    rcou = table
     lo, hi, source = ardupilot.motor_pwm_range(log.params)
     top = lo + (hi - lo) * ardupilot.spin_max(log.params)
     t = rcou.numbers("time_s")
     pwm = np.vstack([rcou.numbers(c) for c in cols])
     at_max = (pwm >= top - 1.0).any(axis=0)
     for a, b in _timed_runs(t, at_max, min_s):
-        flags.append(Flag("saturation", a, b, f"a motor at maximum output (RCOU >= {top:.0f} us from {source} and "
-                                              f"MOT_SPIN_MAX)"))
+        flags.append(Flag("saturation", a, b, f"a motor at maximum output ({name} >= {top:.0f} us from {source} and "
+                                              f"MOT_SPIN_MAX){_sinking(log, a, b)}"))
     return flags
 
 

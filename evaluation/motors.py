@@ -84,7 +84,21 @@ def _frame_motor_count(log: FlightLog) -> tuple[int, str]:
         for word in sorted(FRAME_WORDS, key=len, reverse=True):
             if re.search(rf"(Frame:\s*|[\[, ]){word}\b", text.upper()):
                 return FRAME_WORDS[word], f"frame {word} (firmware banner)"
+    count = mot_format_motors(log)
+    if count:
+        return count, f"MOT format with Mot1-Mot{count} (the motor count a 3.x build was compiled for)"
     return 4, "frame unknown: assumed a quad on outputs 1-4"
+
+
+def mot_format_motors(log: FlightLog) -> int | None:
+    """Motors in the log's MOT format (ArduCopter 3.0-3.2: Mot1..MotN, one column per motor of the
+    frame the firmware was built for; the FRAME parameter of those versions is only the orientation),
+    or None without a MOT format. Known from the FMT line even when no MOT record was logged."""
+    fmt = log.formats.get("MOT")
+    if fmt is None:
+        return None
+    motors = [c for c in fmt.columns if re.fullmatch(r"Mot\d+", c)]
+    return len(motors) or None
 
 
 def motor_outputs(log: FlightLog) -> tuple[dict[int, int], str]:
@@ -102,7 +116,8 @@ def motor_outputs(log: FlightLog) -> tuple[dict[int, int], str]:
 
 def _output_columns(log: FlightLog) -> tuple[str, dict[int, str]] | None:
     """(message, output number -> column) of the log's servo outputs."""
-    for name, patterns in (("RCOU", ("C{}", "Ch{}", "Chan{}")), ("SERVO_OUTPUT_RAW", ("servo{}_raw",))):
+    for name, patterns in (("RCOU", ("C{}", "Ch{}", "Chan{}")), ("SERVO_OUTPUT_RAW", ("servo{}_raw",)),
+                           ("MOT", ("Mot{}",))):  # 3.0-3.2 MOT: PWM per motor (motor n on output n)
         frame = frame_of(log, name)
         if frame is None:
             continue
@@ -299,7 +314,7 @@ def motors(log: FlightLog, start_s: float, end_s: float) -> Motors:
     base = dict(pwm_min_us=lo, pwm_max_us=hi, pwm_range_source=range_source, top_pwm_us=top, bottom_pwm_us=bottom,
                 bottom_source=bottom_source, thrust_limit_s=thrust_limit, linearised=linearised, hover=hover)
     if found is None:
-        return Motors(start_s, end_s, "", how, rate_hz=float("nan"), note="no servo outputs (RCOU / SERVO_OUTPUT_RAW)",
+        return Motors(start_s, end_s, "", how, rate_hz=float("nan"), note="no servo outputs (RCOU / SERVO_OUTPUT_RAW / MOT)",
                       **base)
     name, columns = found
     frame = frame_of(log, name)

@@ -124,3 +124,87 @@ def test_untimed_log_says_why_no_flight_is_found(tmp_path):
     metrics = _cli("metrics", str(path))
     assert metrics.returncode == 0, metrics.stderr
     assert "no time base" in metrics.stdout and "empty log" not in metrics.stdout
+
+
+# --------------------------------------------------------------------------- 3.0 logs without RCOU
+
+
+def _timed_301_log(path: Path, mot_columns: int = 4, mot_rows: bool = False) -> Path:
+    """An ArduCopter 3.0.1-style text log timed by GPS (5 Hz), CTUN/ATT at 10 Hz, with the MOT
+    format of a build for ``mot_columns`` motors; MOT records (PWM) only with ``mot_rows`` (a 3.0
+    LOG_BITMASK without MOTORS, as underpowered.log and robert_lefebvre_octo_PM.log, logs none).
+    Armed at 10 s, liftoff at 20 s to 6 m by 40 s; from 60 s the throttle output is at THR_MAX
+    (1000) and the vehicle still sinks at 0.5 m/s (underpowered.log's end); touchdown 72 s, disarm 80 s."""
+    mots = ",".join(f"Mot{n}" for n in range(1, mot_columns + 1))
+    lines = ["ArduCopter V3.0.1", "Free RAM: 1500", "APM 2",
+             "FMT, 128, 89, FMT, BBnNZ, Type,Length,Name,Format,Columns",
+             "FMT, 129, 23, PARM, Nf, Name,Value",
+             "FMT, 130, 39, GPS, BIBcLLeeEe, Status,Time,NSats,HDop,Lat,Lng,RelAlt,Alt,Spd,GCrs",
+             "FMT, 1, 17, ATT, ccccCC, RollIn,Roll,PitchIn,Pitch,YawIn,Yaw",
+             "FMT, 4, 21, CTUN, hcefchhhh, ThrIn,SonAlt,BarAlt,WPAlt,NavThr,AngBst,CRate,ThrOut,DCRate",
+             f"FMT, 11, {3 + 2 * mot_columns}, MOT, {'h' * mot_columns}, {mots}",
+             "FMT, 10, 4, EV, B, Id",
+             "FMT, 12, 5, MODE, Mh, Mode,ThrCrs",
+             "PARM, THR_MAX, 1000.000000", "PARM, TRIM_THROTTLE, 780.000000", "PARM, RC3_MIN, 1100.000000",
+             "PARM, RC3_MAX, 1900.000000", "PARM, FRAME, 1.000000", "MODE, STABILIZE, 0"]
+    week_ms = 345_600_000
+
+    def state(t: float) -> tuple[float, float, float]:
+        """(height m, climb cm/s, throttle out 0..1000)"""
+        if t < 20.0:
+            return 0.0, 0.0, 0.0 if t < 10.0 else 100.0
+        if t < 40.0:
+            return 0.3 * (t - 20.0), 30.0, 800.0
+        if t < 60.0:
+            return 6.0, 0.0, 780.0
+        if t < 72.0:
+            return 6.0 - 0.5 * (t - 60.0), -50.0, 1000.0
+        return 0.0, 0.0, 100.0 if t < 80.0 else 0.0
+
+    for k in range(0, 450):
+        t = k * 0.2
+        if abs(t - 10.0) < 1e-9:
+            lines.append("EV, 10")
+        if abs(t - 80.0) < 1e-9:
+            lines.append("EV, 11")
+        lines.append(f"GPS, 3, {week_ms + int(round(t * 1000))}, 9, 1.2, 47.1, 8.5, {state(t)[0]:.2f}, "
+                     f"{500 + state(t)[0]:.2f}, 0.1, 0.0")
+        for sub in (0.0, 0.1):
+            h, climb, thr = state(t + sub)
+            lines.append("ATT, 0, 0.5, 0, -0.3, 0, 90")
+            lines.append(f"CTUN, {thr:.0f}, 0, {h:.2f}, 0, 0, 0, {climb:.0f}, {thr:.0f}, 0")
+            if mot_rows:
+                pwm = 1100 + int(round(0.8 * thr))
+                lines.append("MOT, " + ", ".join(str(pwm) for _ in range(mot_columns)))
+    path.write_text("\r\n".join(lines) + "\r\n")
+    return path
+
+
+def test_throttle_out_at_max_while_sinking_is_saturation_without_motor_outputs(tmp_path):
+    """No RCOU and no MOT record (3.0, LOG_BITMASK without MOTORS): CTUN.ThrOut at THR_MAX is the
+    saturation, and sinking there is named as the vehicle unable to hold its height."""
+    from flightlog.evaluation.flags import saturation_flags
+
+    log = flightlog.read(_timed_301_log(tmp_path / "under.log"))
+    (flag,) = saturation_flags(log)
+    assert flag.start_s == pytest.approx(60.0, abs=0.3) and flag.end_s == pytest.approx(71.9, abs=0.3)
+    assert "CTUN.ThrOut >= THR_MAX 1000" in flag.message and "sinking at 0.50 m/s" in flag.message
+    assert "cannot hold its height" in flag.message
+    (flight,) = segment_log(log).flights
+    assert any(f.kind == "saturation" for f in segment_log(log).flags + flight.flags)
+
+
+def test_mot_records_are_the_motor_outputs_and_its_format_the_motor_count(tmp_path):
+    """3.0-3.2 MOT (Mot1..Mot8 for an octo build; FRAME is only the orientation): the motor count
+    comes from the MOT format even without MOT records, and MOT records are the outputs."""
+    from flightlog.evaluation.flags import saturation_flags
+    from flightlog.evaluation.motors import _frame_motor_count, motor_outputs
+
+    octo = flightlog.read(_timed_301_log(tmp_path / "octo.log", mot_columns=8))
+    count, why = _frame_motor_count(octo)
+    assert count == 8 and "MOT format" in why
+    assert list(motor_outputs(octo)[0]) == list(range(1, 9))
+    with_rows = flightlog.read(_timed_301_log(tmp_path / "octo_mot.log", mot_columns=8, mot_rows=True))
+    (flag,) = saturation_flags(with_rows)
+    assert flag.message.startswith("a motor at maximum output (MOT >= 1900 us")
+    assert flag.start_s == pytest.approx(60.0, abs=0.3) and "sinking" in flag.message
