@@ -185,9 +185,7 @@ def _throttle_out_saturation(log: FlightLog, min_s: float) -> list[Flag]:
     ctun = log.table("CTUN")
     if ctun is None or "ThrOut" not in ctun.columns or not len(ctun):
         return []
-    from flightlog.evaluation.logseries import heli_evidence  # logseries imports this module's neighbours
-
-    if heli_evidence(log):
+    if ardupilot.log_heli_evidence(log):
         return []
     thr_max = log.params.get("THR_MAX", 1000.0)
     if not (thr_max and 0 < thr_max <= 1000):

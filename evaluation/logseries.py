@@ -217,26 +217,10 @@ def union_length_s(intervals: Iterable[tuple[float, float]]) -> float:
 
 
 def heli_evidence(log: FlightLog) -> str | None:
-    """Why ``log`` is a traditional helicopter (:func:`flightlog.ardupilot.heli_evidence` on its
-    parameters, ``VER.BU`` and the autopilot's ``HEARTBEAT.type``), or ``None`` for a multirotor
-    or another vehicle."""
-    from flightlog.ardupilot import heli_evidence as evidence
+    """See :func:`flightlog.ardupilot.log_heli_evidence` (kept here for callers of this module)."""
+    from flightlog.ardupilot import log_heli_evidence
 
-    if log.vehicle not in ("copter", "unknown"):
-        return None
-
-    def first(name: str, column: str) -> int | None:
-        frame = frame_of(log, name)
-        if frame is None or column not in frame.columns:
-            return None
-        v = pd.to_numeric(frame[column], errors="coerce").dropna()
-        return int(v.iloc[0]) if len(v) else None
-
-    return evidence(log.params, build=first("VER", "BU"), mav_type=first("HEARTBEAT", "type"))
+    return log_heli_evidence(log)
 
 
-#: what a multirotor analysis cannot say about a traditional helicopter
-HELI_SCOPE = ("traditional helicopter ({why}): the multirotor results do not apply: CTUN.ThrOut is the "
-              "collective, not a motor throttle, so lift, hover-throttle and saturation read from it mean "
-              "nothing, the outputs drive swashplate servos, not motors, and the replay's plant is a "
-              "multirotor; the attitude and height tracking errors are the helicopter's own")
+from flightlog.ardupilot import HELI_SCOPE  # noqa: E402,F401  (re-exported)

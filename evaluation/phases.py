@@ -56,7 +56,7 @@ from flightlog.evaluation.flags import Flag, log_flags, sort_flags, true_runs
 from flightlog.evaluation.height import HEIGHT_SOURCES, HeightParameters, HeightTrack
 from flightlog.evaluation.height import height_track as _height_track
 from flightlog.evaluation.lift import DEFAULT_LIFT_PARAMETERS, LiftParameters, ThrottleTrack, throttle_track
-from flightlog.evaluation.logseries import HELI_SCOPE, heli_evidence
+from flightlog.ardupilot import HELI_SCOPE, log_heli_evidence as heli_evidence
 from flightlog.evaluation.signals import Interval, mode_changes
 from flightlog.log import FlightLog
 from flightlog.timegaps import TimeGap, logging_gaps

@@ -639,3 +639,30 @@ def generation_unit(version: tuple[int, int] | None, message: str, column: str) 
         if row.message == message and column in row.columns and row.applies(version):
             return row
     return None
+
+
+def log_heli_evidence(log: Any) -> str | None:
+    """Why the :class:`~flightlog.log.FlightLog` ``log`` is a traditional helicopter
+    (:func:`heli_evidence` on its parameters, ``VER.BU`` and the autopilot's ``HEARTBEAT.type``), or
+    ``None`` for a multirotor or another vehicle. Reads the log's tables only (no pandas)."""
+    if log.vehicle not in ("copter", "unknown"):
+        return None
+
+    def first(name: str, column: str) -> int | None:
+        table = log.table(name)
+        if table is None or column not in table.columns or not len(table):
+            return None
+        try:
+            values = [v for v in table.numbers(column).tolist() if v == v]
+        except (TypeError, ValueError):
+            return None
+        return int(values[0]) if values else None
+
+    return heli_evidence(log.params, build=first("VER", "BU"), mav_type=first("HEARTBEAT", "type"))
+
+
+#: what a multirotor analysis cannot say about a traditional helicopter
+HELI_SCOPE = ("traditional helicopter ({why}): the multirotor results do not apply: CTUN.ThrOut is the "
+              "collective, not a motor throttle, so lift, hover-throttle and saturation read from it mean "
+              "nothing, the outputs drive swashplate servos, not motors, and the replay's plant is a "
+              "multirotor; the attitude and height tracking errors are the helicopter's own")

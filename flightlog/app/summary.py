@@ -54,9 +54,9 @@ def flights(log: FlightLog) -> list[dict]:
 
 
 def _heli(log: FlightLog) -> str | None:
-    from flightlog.evaluation.logseries import heli_evidence
+    from flightlog.ardupilot import log_heli_evidence
 
-    return heli_evidence(log)
+    return log_heli_evidence(log)
 
 
 def log_summary(log: FlightLog) -> dict:

@@ -169,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
     if args.write_vehicle:
         check_output_file(args.write_vehicle, "--write-vehicle")
     log = flightlog.read(args.log)
-    from flightlog.evaluation.logseries import heli_evidence
+    from flightlog.ardupilot import log_heli_evidence as heli_evidence
 
     heli = heli_evidence(log)
     if heli:
