@@ -208,3 +208,34 @@ def test_mot_records_are_the_motor_outputs_and_its_format_the_motor_count(tmp_pa
     (flag,) = saturation_flags(with_rows)
     assert flag.message.startswith("a motor at maximum output (MOT >= 1900 us")
     assert flag.start_s == pytest.approx(60.0, abs=0.3) and "sinking" in flag.message
+
+
+def test_records_before_the_first_gps_time_are_counted_in_the_time_note(tmp_path):
+    """3.0 text log timed by GPS only (robert_lefebvre_octo_PM.log: 247 records, the arming and
+    the first climb, before the GPS fix): those records are stacked at 0 s, and the note says so."""
+    lines = ["ArduCopter V3.0.1", "FMT, 128, 89, FMT, BBnNZ, Type,Length,Name,Format,Columns",
+             "FMT, 129, 23, PARM, Nf, Name,Value",
+             "FMT, 130, 39, GPS, BIBcLLeeEe, Status,Time,NSats,HDop,Lat,Lng,RelAlt,Alt,Spd,GCrs",
+             "FMT, 4, 21, CTUN, hcefchhhh, ThrIn,SonAlt,BarAlt,WPAlt,NavThr,AngBst,CRate,ThrOut,DCRate",
+             "FMT, 10, 4, EV, B, Id", "PARM, THR_MAX, 1000.000000", "EV, 10"]
+    lines += [f"CTUN, 300, 0, {0.1 * k:.2f}, 0, 0, 0, 50, 300, 0" for k in range(20)]
+    for k in range(50):
+        lines.append(f"GPS, 3, {345_600_000 + 200 * k}, 9, 1.2, 47.1, 8.5, 2.0, 502.0, 0.1, 0.0")
+        lines.append("CTUN, 300, 0, 2.00, 0, 0, 0, 0, 300, 0")
+    path = tmp_path / "late_fix.log"
+    path.write_text("\r\n".join(lines) + "\r\n")
+    log = flightlog.read(path)
+    (note,) = [i.message for i in log.issues if i.kind == "time"]
+    assert "the 21 record(s) logged before the first GPS time" in note and "placed at 0 s" in note
+    assert np.count_nonzero(log.messages["CTUN"]["time_s"].to_numpy() == 0.0) == 21
+
+
+def test_replay_says_an_octo_build_is_replayed_as_a_quad(tmp_path):
+    """robert_lefebvre_octo_PM.log: FRAME=1 (X) and an 8-column MOT format; the replay picks a
+    quad plant from FRAME, and the CLI now says the replayed dynamics are not this vehicle's."""
+    from flightlog.app.commands.replay import _frame_motor_note
+
+    octo = flightlog.read(_timed_301_log(tmp_path / "octo.log", mot_columns=8))
+    note = _frame_motor_note(octo)
+    assert "Mot1-Mot8: a build for 8 motors (FRAME=1 is only its orientation)" in note
+    assert _frame_motor_note(flightlog.read(_timed_301_log(tmp_path / "quad.log"))) == ""

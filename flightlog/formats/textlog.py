@@ -424,7 +424,7 @@ def parse_textlog(data: bytes, *, messages: set[str] | None = None, name: str = 
     if timed is not None:
         timed[outlier_lines] = np.nan  # their own stamps are not believed; later lines inherit
     if timed is None and parts:
-        timed = _gps_time_base(parts.get("GPS"), lines.starts.size, issues)
+        timed = _gps_time_base(parts.get("GPS"), lines.starts.size, issues, parts)
     if timed is None and parts:
         issues.append(ParseIssue(ISSUE_TIME, None, 0, "no record carries a time (TimeUS, TimeMS, GPS T or GPS Time); "
                                  "time_s is NaN"))
@@ -434,7 +434,11 @@ def parse_textlog(data: bytes, *, messages: set[str] | None = None, name: str = 
     return ParsedLog(messages=frames, formats=result_formats, issues=issues, format="text", preamble=preamble)
 
 
-def _gps_time_base(pieces, nlines: int, issues: list[ParseIssue]):
+#: records that carry no flight data (metadata): not counted as "before the first GPS time"
+_METADATA = frozenset({"PARM", "FMT", "FMTU", "UNIT", "MULT", "MSG"})
+
+
+def _gps_time_base(pieces, nlines: int, issues: list[ParseIssue], parts=None):
     """Fallback time base for logs without boot time (ArduCopter 3.0.x text logs): the GPS
     records' time of week (``Time`` / ``TimeMS``, ms), as seconds since the first GPS record that
     has one; every other record takes the time of the GPS record before it (leading ones: the
@@ -454,10 +458,16 @@ def _gps_time_base(pieces, nlines: int, issues: list[ParseIssue]):
     first = ms[ok][0]
     ok &= ms >= first  # a week rollover or a bad fix would run time backwards: those rows inherit instead
     seconds = (ms[ok] - first) / 1e3
+    first_line = int(own[ok][0])
+    before = sum(int(np.count_nonzero(np.asarray(o) < first_line))
+                 for name, group in (parts or {}).items() if name not in _METADATA and name != "GPS"
+                 for o, _ in group)
+    stacked = (f"; the {before} record(s) logged before the first GPS time (before the GPS fix: arming, "
+               f"perhaps a takeoff) cannot be timed and are all placed at 0 s") if before else ""
     issues.append(ParseIssue(ISSUE_TIME, None, 0,
                              f"no record carries a boot time: time_s is seconds since the first GPS record's time "
                              f"(GPS.{column} {first / 1e3:.3f} s into the GPS week); records without a time take "
-                             f"the time of the GPS record before them"))
+                             f"the time of the GPS record before them{stacked}"))
     return _time_index([own[ok]], [seconds], nlines)
 
 
