@@ -124,6 +124,10 @@ def test_untimed_log_says_why_no_flight_is_found(tmp_path):
     metrics = _cli("metrics", str(path))
     assert metrics.returncode == 0, metrics.stderr
     assert "no time base" in metrics.stdout and "empty log" not in metrics.stdout
+    replay = _cli("replay", str(path))
+    assert replay.returncode != 0 and "Traceback" not in replay.stderr
+    assert "no record carries a time" in replay.stderr and "ground test" in replay.stderr
+    assert len(replay.stderr.strip().splitlines()) == 1
 
 
 # --------------------------------------------------------------------------- 3.0 logs without RCOU

@@ -176,6 +176,11 @@ def run(args: argparse.Namespace) -> int:
         raise FlightLogError(f"{args.log}: a traditional helicopter ({heli}): not replayed: the replay's plant "
                              "is a multirotor (motor thrusts mixed into roll, pitch, yaw and lift) and does not "
                              "model a collective-pitch rotor; 'flightlog metrics' scores its attitude tracking")
+    t0, t1 = log.time_range_s
+    if not (t0 == t0 and t1 == t1) and any(len(t) for t in log.tables.values()):
+        raise FlightLogError(f"{args.log}: no record carries a time (no TimeUS/TimeMS, no GPS time): the airborne "
+                             "stretches the replay simulates cannot be placed, so nothing is replayed (this is "
+                             "not a ground test: whether it flew cannot be told)")
     result = replay_log(log, mode=args.mode, controllers=controllers, vehicle=vehicle,
                         disturbances=disturbances, seed=args.seed, reconstruct_disturbance=not args.still_air,
                         spreads=not args.no_spreads, identify_by_output_error=not args.quick,
