@@ -44,11 +44,19 @@ def message_stats(log: FlightLog) -> list[MessageStats]:
 
 
 def flights(log: FlightLog) -> list[dict]:
-    """Arm-to-disarm intervals as dicts with index (from 1, as in the metrics), start_s, end_s, duration_s."""
+    """Arm-to-disarm intervals as dicts with index (from 1, as in the metrics), start_s, end_s, duration_s.
+    None in a log whose records carry no time (every bound NaN: nothing can be placed)."""
     return [
         {"index": i, "start_s": a, "end_s": b, "duration_s": b - a}
         for i, (a, b) in enumerate(log.armed_intervals(), start=1)
+        if a == a or b == b
     ]
+
+
+def _heli(log: FlightLog) -> str | None:
+    from flightlog.ardupilot import log_heli_evidence
+
+    return log_heli_evidence(log)
 
 
 def log_summary(log: FlightLog) -> dict:
@@ -58,6 +66,7 @@ def log_summary(log: FlightLog) -> dict:
         "log": {
             **log.source.to_dict(),
             "vehicle": log.vehicle,
+            "heli": _heli(log),
             "firmware": log.firmware.to_dict() if log.firmware else None,
             "start_s": start,
             "end_s": end,

@@ -60,7 +60,8 @@ def _story_lines(seg: dict) -> list[str]:
             if g["kind"] in STORY_FLAGS and g["message"] != f["ending_reason"]:
                 lines.append(f"       {g['kind']}: {g['message']}")
     if not seg["flights"]:
-        lines.append("  none")
+        untimed = [n for n in seg.get("notes", ()) if n.startswith("no time base")]
+        lines.append("  none (no time base: flights cannot be found)" if untimed else "  none")
     outside = seg["flags"]
     if outside:
         lines.append(f"  outside the flights ({len(outside)} flags):")
@@ -77,7 +78,13 @@ def _armed_outcome(interval: dict, segmentation: dict | None) -> str:
         return ""
 
     def overlaps(item: dict) -> bool:
-        return item["start_s"] <= interval["end_s"] and item["end_s"] >= interval["start_s"]
+        # A shared instant is no overlap: a disarm and the next arm at one time stamp (no record
+        # between them, as across a logging gap) would name each flight under both intervals.
+        lo, hi = max(item["start_s"], interval["start_s"]), min(item["end_s"], interval["end_s"])
+        if hi > lo:
+            return True
+        point = item["start_s"] == item["end_s"] or interval["start_s"] == interval["end_s"]
+        return point and lo == hi
 
     inside = [f["index"] for f in segmentation["flights"] if overlaps(f)]
     if inside:
@@ -101,7 +108,9 @@ def render_text(summary: dict, stats, sufficiency: list[dict], segmentation: dic
     lines = [
         f"log        {log['path']}",
         f"format     {log['format']}, {log['size_bytes']:,} bytes, sha256 {log['sha256'][:16]}",
-        f"vehicle    {log['vehicle']}",
+        f"vehicle    {log['vehicle']}" + (f", a traditional helicopter ({log['heli']}): the multirotor results "
+                                          "(lift and saturation from the throttle, motors, replay) do not apply"
+                                          if log.get("heli") else ""),
         f"firmware   {fw['string'] if fw else 'unknown'}",
         f"time       {_time(log['start_s'])} .. {_time(log['end_s'])} s since boot "
         f"({log['duration_s']:.1f} s)" if log["duration_s"] == log["duration_s"] else "time       no timed records",
@@ -113,7 +122,14 @@ def render_text(summary: dict, stats, sufficiency: list[dict], segmentation: dic
         lines.append(f"  {f['start_s']:9.2f} .. {f['end_s']:9.2f} s  ({f['duration_s']:.1f} s)"
                      f"{_armed_outcome(f, segmentation)}")
     if not summary["flights"]:
-        lines.append("  none (no arming records: the whole log was searched for airborne time)")
+        armed = sum(1 for a in summary["arming"] if a["armed"])
+        if armed and summary["log"]["duration_s"] != summary["log"]["duration_s"]:
+            lines.append(f"  none placed: {armed} arm record(s), but no record carries a time "
+                         "(no TimeUS/TimeMS, no GPS time): arming and flights cannot be placed")
+        elif summary["arming"]:
+            lines.append("  none (no arm-to-disarm interval in the arming records)")
+        else:
+            lines.append("  none (no arming records: the whole log was searched for airborne time)")
     if segmentation is not None:
         lines += _story_lines(segmentation)
     lines += ["", "modes"]

@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 
 from flightlog.app.commands._common import check_output_file, write_text
-from flightlog.errors import UsageError
+from flightlog.errors import FlightLogError, UsageError
 from flightlog.replay.disturbance_help import SPEC_HELP
 
 MODES = ("attitude", "full")
@@ -194,6 +194,18 @@ def run(args: argparse.Namespace) -> int:
     if args.write_vehicle:
         check_output_file(args.write_vehicle, "--write-vehicle")
     log = flightlog.read(args.log)
+    from flightlog.ardupilot import log_heli_evidence as heli_evidence
+
+    heli = heli_evidence(log)
+    if heli:
+        raise FlightLogError(f"{args.log}: a traditional helicopter ({heli}): not replayed: the replay's plant "
+                             "is a multirotor (motor thrusts mixed into roll, pitch, yaw and lift) and does not "
+                             "model a collective-pitch rotor; 'flightlog metrics' scores its attitude tracking")
+    t0, t1 = log.time_range_s
+    if not (t0 == t0 and t1 == t1) and any(len(t) for t in log.tables.values()):
+        raise FlightLogError(f"{args.log}: no record carries a time (no TimeUS/TimeMS, no GPS time): the airborne "
+                             "stretches the replay simulates cannot be placed, so nothing is replayed (this is "
+                             "not a ground test: whether it flew cannot be told)")
     result = replay_log(log, mode=args.mode, controllers=controllers, vehicle=vehicle,
                         disturbances=disturbances, seed=args.seed, reconstruct_disturbance=not args.still_air,
                         spreads=not args.no_spreads, identify_by_output_error=not args.quick,
@@ -203,6 +215,30 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--write-vehicle: {args.log}: no vehicle was identified (the replay used "
                              f"{result.vehicle_source})")
         write_text(result.identified.vehicle_toml(args.log), args.write_vehicle, "replay")
-    text = dumps(result.to_dict()) if args.json else format_replay(result)
+    frame_note = _frame_motor_note(log) if vehicle is None else ""
+    if args.json:
+        data = result.to_dict()
+        if frame_note:
+            data["notes"] = [*data.get("notes", []), frame_note]
+        text = dumps(data)
+    else:
+        text = format_replay(result)
+        if frame_note:
+            text = text.rstrip("\n") + ("\n" if "Notes:" in text else "\n\nNotes:\n") + f"  {frame_note}\n"
     write_text(text, args.output, "replay")
     return 0
+
+
+def _frame_motor_note(log) -> str:
+    """A 3.0-3.2 log whose MOT format is not a quad's (an octo build logs Mot1..Mot8): its FRAME
+    parameter is only the orientation, so the replay, which picks its plant from FRAME /
+    FRAME_CLASS, models it as a quad. Says so, or ''."""
+    from flightlog.evaluation.motors import mot_format_motors
+
+    motors = mot_format_motors(log)
+    if not motors or motors == 4 or "FRAME_CLASS" in log.params:
+        return ""
+    frame = log.params.get("FRAME")
+    return (f"the log's MOT format has Mot1-Mot{motors}: a build for {motors} motors (FRAME"
+            f"{'=' + str(int(frame)) if frame is not None else ''} is only its orientation); the replay's plant "
+            "is a quad here, so the replayed dynamics are not this vehicle's")
