@@ -37,6 +37,7 @@ import pandas as pd
 
 from flightlog.evaluation.document import Evaluation, FlightEvaluation, PhaseEvaluation, evaluate
 from flightlog.evaluation.metrics import window_metrics
+from flightlog.evaluation.motors import mot_format_motors
 from flightlog.evaluation.phases import Flight, Phase
 from flightlog.evaluation.signals import SignalPair, discover, extract
 from flightlog.ardupilot import parse_firmware
@@ -532,6 +533,19 @@ def _known_vehicle(log: FlightLog, vehicle: VehicleParams | None) -> tuple[Vehic
     return None, "identified"
 
 
+def frame_motor_note(log: FlightLog) -> str:
+    """A 3.0-3.2 log whose MOT format is not a quad's (an octo build logs Mot1..Mot8): its FRAME
+    parameter is only the orientation, so the identified plant, whose frame comes from FRAME /
+    FRAME_CLASS, is a quad. Says so, or ''."""
+    motors = mot_format_motors(log)
+    if not motors or motors == 4 or "FRAME_CLASS" in log.params:
+        return ""
+    frame = log.params.get("FRAME")
+    return (f"the log's MOT format has Mot1-Mot{motors}: a build for {motors} motors (FRAME"
+            f"{'=' + str(int(frame)) if frame is not None else ''} is only its orientation); the replay's plant "
+            "is a quad here, so the replayed dynamics are not this vehicle's")
+
+
 def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str] = DEFAULT_CONTROLLERS,
                vehicle: VehicleParams | None = None, disturbances: DisturbanceSet | None = None,
                seed: int = 1, dt_s: float = DEFAULT_DT_S, reconstruct_disturbance: bool = True,
@@ -619,6 +633,9 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
     ident = identify(rec, log.params, gains, airborne) if known is None else None
     if ident is not None:
         notes += list(ident.notes)
+        frame_note = frame_motor_note(log)
+        if frame_note:
+            notes.append(frame_note)
     plant = _plant_of(known) if known is not None else _identified_plant(ident)
     refs = tuple(window_reference(log, plan, w, rec, plant.vehicle, dt_s) for w in windows)
     for ref in refs:

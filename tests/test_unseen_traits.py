@@ -14,7 +14,7 @@ import pytest
 
 import flightlog
 from flightlog.ardupilot import heli_evidence as param_evidence
-from flightlog.evaluation.logseries import heli_evidence
+from flightlog.ardupilot import log_heli_evidence
 from flightlog.evaluation.phases import segment_log
 from flightlog.formats.dataflash_writer import write_dataflash
 from helpers import quad_frames
@@ -64,10 +64,10 @@ def test_heli_evidence_from_params_build_and_heartbeat():
 
 def test_heli_log_is_named_and_its_scope_stated(heli_log, quad_log):
     log = flightlog.read(heli_log)
-    assert heli_evidence(log) == "helicopter parameters H_SWASH_TYPE, H_COL_MIN, H_COL_MAX"
+    assert log_heli_evidence(log) == "helicopter parameters H_SWASH_TYPE, H_COL_MIN, H_COL_MAX"
     notes = segment_log(log).notes
     assert any(n.startswith("traditional helicopter (") and "multirotor results do not apply" in n for n in notes)
-    assert heli_evidence(flightlog.read(quad_log)) is None
+    assert log_heli_evidence(flightlog.read(quad_log)) is None
     assert not any("helicopter" in n for n in segment_log(flightlog.read(quad_log)).notes)
 
 
@@ -236,10 +236,10 @@ def test_records_before_the_first_gps_time_are_counted_in_the_time_note(tmp_path
 
 def test_replay_says_an_octo_build_is_replayed_as_a_quad(tmp_path):
     """robert_lefebvre_octo_PM.log: FRAME=1 (X) and an 8-column MOT format; the replay picks a
-    quad plant from FRAME, and the CLI now says the replayed dynamics are not this vehicle's."""
-    from flightlog.app.commands.replay import _frame_motor_note
+    quad plant from FRAME, and the replay's notes say the replayed dynamics are not this vehicle's."""
+    from flightlog.replay.log_replay import frame_motor_note
 
     octo = flightlog.read(_timed_301_log(tmp_path / "octo.log", mot_columns=8))
-    note = _frame_motor_note(octo)
+    note = frame_motor_note(octo)
     assert "Mot1-Mot8: a build for 8 motors (FRAME=1 is only its orientation)" in note
-    assert _frame_motor_note(flightlog.read(_timed_301_log(tmp_path / "quad.log"))) == ""
+    assert frame_motor_note(flightlog.read(_timed_301_log(tmp_path / "quad.log"))) == ""

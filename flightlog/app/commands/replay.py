@@ -215,30 +215,7 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--write-vehicle: {args.log}: no vehicle was identified (the replay used "
                              f"{result.vehicle_source})")
         write_text(result.identified.vehicle_toml(args.log), args.write_vehicle, "replay")
-    frame_note = _frame_motor_note(log) if vehicle is None else ""
-    if args.json:
-        data = result.to_dict()
-        if frame_note:
-            data["notes"] = [*data.get("notes", []), frame_note]
-        text = dumps(data)
-    else:
-        text = format_replay(result)
-        if frame_note:
-            text = text.rstrip("\n") + ("\n" if "Notes:" in text else "\n\nNotes:\n") + f"  {frame_note}\n"
+    text = dumps(result.to_dict()) if args.json else format_replay(result)
     write_text(text, args.output, "replay")
     return 0
 
-
-def _frame_motor_note(log) -> str:
-    """A 3.0-3.2 log whose MOT format is not a quad's (an octo build logs Mot1..Mot8): its FRAME
-    parameter is only the orientation, so the replay, which picks its plant from FRAME /
-    FRAME_CLASS, models it as a quad. Says so, or ''."""
-    from flightlog.evaluation.motors import mot_format_motors
-
-    motors = mot_format_motors(log)
-    if not motors or motors == 4 or "FRAME_CLASS" in log.params:
-        return ""
-    frame = log.params.get("FRAME")
-    return (f"the log's MOT format has Mot1-Mot{motors}: a build for {motors} motors (FRAME"
-            f"{'=' + str(int(frame)) if frame is not None else ''} is only its orientation); the replay's plant "
-            "is a quad here, so the replayed dynamics are not this vehicle's")
