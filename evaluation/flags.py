@@ -198,12 +198,12 @@ def _throttle_out_saturation(log: FlightLog, min_s: float) -> list[Flag]:
 
 
 def _pwm_saturation(log: FlightLog, table, cols: tuple[str, ...], name: str, min_s: float) -> list[Flag]:
+    """A motor at maximum output in ``table`` (RCOU, or the 3.0-3.2 MOT: PWM per output, ``cols``)."""
     flags: list[Flag] = []
-    rcou = table
     lo, hi, source = ardupilot.motor_pwm_range(log.params)
     top = lo + (hi - lo) * ardupilot.spin_max(log.params)
-    t = rcou.numbers("time_s")
-    pwm = np.vstack([rcou.numbers(c) for c in cols])
+    t = table.numbers("time_s")
+    pwm = np.vstack([table.numbers(c) for c in cols])
     at_max = (pwm >= top - 1.0).any(axis=0)
     for a, b in _timed_runs(t, at_max, min_s):
         flags.append(Flag("saturation", a, b, f"a motor at maximum output ({name} >= {top:.0f} us from {source} and "

@@ -218,12 +218,3 @@ def union_length_s(intervals: Iterable[tuple[float, float]]) -> float:
         reach = max(reach, b)
     return float(total)
 
-
-def heli_evidence(log: FlightLog) -> str | None:
-    """See :func:`flightlog.ardupilot.log_heli_evidence` (kept here for callers of this module)."""
-    from flightlog.ardupilot import log_heli_evidence
-
-    return log_heli_evidence(log)
-
-
-from flightlog.ardupilot import HELI_SCOPE  # noqa: E402,F401  (re-exported)

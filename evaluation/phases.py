@@ -56,7 +56,7 @@ from flightlog.evaluation.flags import Flag, log_flags, sort_flags, true_runs
 from flightlog.evaluation.height import HEIGHT_SOURCES, HeightParameters, HeightTrack
 from flightlog.evaluation.height import height_track as _height_track
 from flightlog.evaluation.lift import DEFAULT_LIFT_PARAMETERS, LiftParameters, ThrottleTrack, throttle_track
-from flightlog.ardupilot import HELI_SCOPE, log_heli_evidence as heli_evidence
+from flightlog.ardupilot import HELI_SCOPE, log_heli_evidence
 from flightlog.evaluation.signals import Interval, mode_changes
 from flightlog.log import FlightLog
 from flightlog.timegaps import TimeGap, logging_gaps
@@ -846,7 +846,7 @@ def segment_log(log: FlightLog, params: PhaseParameters = DEFAULT_PHASE_PARAMETE
     intervals, no_arming = _intervals(log, notes)
     if not intervals:
         return Segmentation((), ("empty log: no flights",))
-    heli = heli_evidence(log)
+    heli = log_heli_evidence(log)
     if heli:
         notes.append(HELI_SCOPE.format(why=heli))
     track = height_track(log, p)

@@ -623,8 +623,9 @@ def _hold_onto(t_src: np.ndarray, v_src: np.ndarray, t_dst: np.ndarray, max_gap_
     return out, have
 
 
-def _mode_mask(log: FlightLog, time_s: np.ndarray, modes: frozenset[int], end_s: float) -> np.ndarray:
-    """Samples taken while one of ``modes`` was in force."""
+def mode_mask(log: FlightLog, time_s: np.ndarray, modes: frozenset[int] | tuple[int, ...]) -> np.ndarray:
+    """Samples taken while one of the mode numbers ``modes`` was in force (the last mode lasts to
+    the end; a mode logged by name only is numbered as a copter mode)."""
     out = np.zeros(time_s.shape, dtype=bool)
     changes = mode_changes(log)
     for k, (t, number, _) in enumerate(changes):
@@ -634,11 +635,11 @@ def _mode_mask(log: FlightLog, time_s: np.ndarray, modes: frozenset[int], end_s:
     return out
 
 
-def _navigation_target(log: FlightLog, spec: PairSpec, td: np.ndarray, des: np.ndarray, end_s: float,
+def _navigation_target(log: FlightLog, spec: PairSpec, td: np.ndarray, des: np.ndarray,
                        params: SignalParameters) -> tuple[np.ndarray, list[Interval]]:
     """In navigation modes, replace a pilot-input desired by ``spec.nav_desired`` (held onto the
     desired's times); where that is not logged, those samples are placeholders."""
-    in_nav = _mode_mask(log, td, ardupilot.NAVIGATION_MODES, end_s) if log.vehicle in ("copter", "unknown") \
+    in_nav = mode_mask(log, td, ardupilot.NAVIGATION_MODES) if log.vehicle in ("copter", "unknown") \
         else np.zeros(td.shape, dtype=bool)
     if not in_nav.any():
         return des, []
@@ -719,7 +720,7 @@ def extract(log: FlightLog, spec: PairSpec, params: SignalParameters = DEFAULT_S
     t_end = max(float(td[-1]), log_end if np.isfinite(log_end) else -np.inf) if td.size else None
     intervals: list[Interval] = []
     if spec.nav_desired and td.size:
-        des, nav_missing = _navigation_target(log, spec, td, des, t_end, params)
+        des, nav_missing = _navigation_target(log, spec, td, des, params)
         intervals += nav_missing
     if spec.heading:
         des = np.mod(des, 360.0)

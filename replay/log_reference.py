@@ -28,7 +28,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from flightlog.errors import MissingMessageError, UsageError
 from flightlog.evaluation.phases import Flight
-from flightlog.evaluation.signals import SignalPair, signal_pairs, wrap_deg
+from flightlog.evaluation.signals import SignalPair, mode_mask, signal_pairs, wrap_deg
 from flightlog.log import FlightLog
 from flightlog.replay.controllers.base import (
     MODE_ATTITUDE, MODE_POSITION, R_AN, R_MODE, R_PITCH, R_PN, R_ROLL, R_ROLL_RATE, R_SIZE, R_THROTTLE, R_VN,
@@ -313,13 +313,7 @@ def throttle_cut(log: FlightLog, t_grid: np.ndarray) -> np.ndarray:
     nearest = np.clip(np.searchsorted(t, t_grid), 1, len(t) - 1)
     nearest = np.where(np.abs(t[nearest - 1] - t_grid) <= np.abs(t[nearest] - t_grid), nearest - 1, nearest)
     zero = pilot[nearest] <= 0.0
-    modes = sorted(log.modes, key=lambda m: m.time_s)
-    in_mode = np.zeros(len(t_grid), dtype=bool)
-    for i, change in enumerate(modes):
-        end = modes[i + 1].time_s if i + 1 < len(modes) else np.inf
-        if change.number in THROTTLE_CUT_MODES:
-            in_mode |= (t_grid >= change.time_s) & (t_grid < end)
-    return zero & in_mode
+    return zero & mode_mask(log, t_grid, THROTTLE_CUT_MODES)
 
 
 def pilot_yaw_rate_deg_s(params) -> float:

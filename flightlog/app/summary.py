@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flightlog.ardupilot import log_heli_evidence
 from flightlog.log import FlightLog
 
 
@@ -53,12 +54,6 @@ def flights(log: FlightLog) -> list[dict]:
     ]
 
 
-def _heli(log: FlightLog) -> str | None:
-    from flightlog.ardupilot import log_heli_evidence
-
-    return log_heli_evidence(log)
-
-
 def log_summary(log: FlightLog) -> dict:
     """Everything ``flightlog info --json`` prints, as plain data (NaN left to the JSON layer)."""
     start, end = log.time_range_s
@@ -66,7 +61,7 @@ def log_summary(log: FlightLog) -> dict:
         "log": {
             **log.source.to_dict(),
             "vehicle": log.vehicle,
-            "heli": _heli(log),
+            "heli": log_heli_evidence(log),
             "firmware": log.firmware.to_dict() if log.firmware else None,
             "start_s": start,
             "end_s": end,
