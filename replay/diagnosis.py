@@ -288,9 +288,11 @@ def diagnose(log, horizon_s: float = 1.0) -> dict | None:
     ctrl_check = controller_on_recorded_state(ctrl, [r.reference for r in result.references], rec, memories,
                                               gyro_filtered=not logs_plant_rates(log))
     baseline = {a: run.fidelity[a]["baseline_rmse"] for a in AXES if a in run.fidelity}
-    plant_check = plant_on_recorded_outputs(plant.vehicle, result.references, result.reconstructions, rec,
+    # the plant and the log's kinematics on the vehicle's rates, as the reconstruction takes them
+    vrec = rec.with_rates_advanced(log_replay.vehicle_rate_lead_s(log, result.gains))
+    plant_check = plant_on_recorded_outputs(plant.vehicle, result.references, result.reconstructions, vrec,
                                             horizon_s, baseline)
-    kin = kinematic_consistency(rec, [(r.start_s, r.end_s) for r in result.references], horizon_s, baseline)
+    kin = kinematic_consistency(vrec, [(r.start_s, r.end_s) for r in result.references], horizon_s, baseline)
     out = {}
     for axis in AXES:
         out[axis] = {"ctrl_tgt": ctrl_check["rate_target"].get(axis), "ctrl_out": ctrl_check["output"].get(axis),

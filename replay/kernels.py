@@ -144,6 +144,13 @@ def shape_angle(error, time_constant_s, accel_max, rate, dt_s):
     return desired
 
 
+def lowpass2_delay_s(cutoff_hz: float) -> float:
+    """Low-frequency group delay of the two-pole Butterworth low-pass at ``cutoff_hz``
+    (:func:`lowpass2_step`, ArduPilot's ``LowPassFilter2p``): ``sqrt(2) / (2 pi f_c)`` s; 0 for a
+    cutoff <= 0 (no filter). At 20 Hz, 11.3 ms."""
+    return math.sqrt(2.0) / (2.0 * math.pi * cutoff_hz) if cutoff_hz > 0.0 else 0.0
+
+
 @njit(cache=True, inline="always")
 def lowpass2_step(mem, at, value, cutoff_hz, dt_s, first):
     """Advance a two-pole Butterworth low-pass (ArduPilot's ``LowPassFilter2p``: a biquad in

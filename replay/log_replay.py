@@ -52,7 +52,8 @@ from flightlog.replay.plant import S_PN, S_ROLL
 from flightlog.replay.disturbances import DisturbanceSet
 from flightlog.replay.estimator import DESCRIPTION as ESTIMATOR_MODEL, EstimatorCorrection, estimator_correction
 from flightlog.replay.fidelity import aggregate, compare, output_fidelity
-from flightlog.replay.frames import FIRMWARE_VERSION, state_frames, virtual_source
+from flightlog.replay.frames import FIRMWARE_VERSION, logs_plant_rates, state_frames, virtual_source
+from flightlog.replay.kernels import lowpass2_delay_s
 from flightlog.replay.identify import AXES, IdentifiedVehicle, identify
 from flightlog.replay.log_reference import (
     LogReference, ReplayPlan, ReplayWindow, check_mode, plan_replay, replay_windows, setpoint_span, window_reference,
@@ -533,6 +534,20 @@ def _known_vehicle(log: FlightLog, vehicle: VehicleParams | None) -> tuple[Vehic
     return None, "identified"
 
 
+def vehicle_rate_lead_s(log: FlightLog, gains: AsFlownGains) -> float:
+    """How much earlier than the logged body rates the vehicle's own rates ran, s.
+
+    ArduPilot's RATE.R/P/Y are ``ahrs.get_gyro()``, the gyro after INS_GYRO_FILTER's two-pole
+    low-pass -- the signal its rate loop read -- and the simulated as_flown rate loop applies that
+    filter again to the plant's rates. So the plant (reconstruction, estimator correction,
+    identification, initial state) flies the logged rates moved earlier by the filter's group
+    delay (:func:`flightlog.replay.kernels.lowpass2_delay_s`), and the simulated loop measures,
+    after its filter, what the log recorded. 0 for this simulator's logs (they record the plant's
+    rates: :func:`flightlog.replay.frames.logs_plant_rates`).
+    """
+    return 0.0 if logs_plant_rates(log) else lowpass2_delay_s(gains.gyro_filter_hz)
+
+
 def frame_motor_note(log: FlightLog) -> str:
     """A 3.0-3.2 log whose MOT format is not a quad's (an octo build logs Mot1..Mot8): its FRAME
     parameter is only the orientation, so the identified plant, whose frame comes from FRAME /
@@ -605,6 +620,14 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
         version = (log.firmware.major, log.firmware.minor or 0)
     gains = as_flown_gains(log.params, version)
     rec = recorded_signals(log, gains.output_scale)
+    # the vehicle's own rates (plant, reconstruction, estimator, identification); the controller's
+    # warm start and the output fidelity keep the rates as logged, the gyro its rate loop read
+    lead_s = vehicle_rate_lead_s(log, gains)
+    vrec = rec.with_rates_advanced(lead_s)
+    if lead_s > 0.0 and rec.rates is not None:
+        notes.append(f"RATE's body rates are the gyro after INS_GYRO_FILTER ({gains.gyro_filter_hz:g} Hz), which the "
+                     f"simulated rate loop applies again: the vehicle's rates are taken {lead_s * 1000:.1f} ms "
+                     "earlier (the filter's group delay)")
     can_reconstruct = (reconstruct_disturbance and rec.attitude is not None and rec.rates is not None
                        and rec.rate_outputs is not None)
     recon_note = None
@@ -630,18 +653,18 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
                      "setpoints replayed as one window, ground time included")
     known, vehicle_source = _known_vehicle(log, vehicle)
     airborne = [(w.start_s, w.end_s) for w in windows]
-    ident = identify(rec, log.params, gains, airborne) if known is None else None
+    ident = identify(vrec, log.params, gains, airborne) if known is None else None
     if ident is not None:
         notes += list(ident.notes)
         frame_note = frame_motor_note(log)
         if frame_note:
             notes.append(frame_note)
     plant = _plant_of(known) if known is not None else _identified_plant(ident)
-    refs = tuple(window_reference(log, plan, w, rec, plant.vehicle, dt_s) for w in windows)
+    refs = tuple(window_reference(log, plan, w, vrec, plant.vehicle, dt_s) for w in windows)
     for ref in refs:
         notes += [n for n in ref.notes if n not in notes]
 
-    corrections = (tuple(estimator_correction(rec, r.reference.time_s) for r in refs)
+    corrections = (tuple(estimator_correction(vrec, r.reference.time_s) for r in refs)
                    if can_reconstruct and estimator else ())
     corr = corrections or None
 
@@ -649,7 +672,7 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
         if not can_reconstruct:
             return [None] * len(refs)
         with_c = corrections if corrected and corrections else [None] * len(refs)
-        return [reconstruct(rec, (r.start_s, r.end_s), p.vehicle, p.effectiveness, p.hover_throttle,
+        return [reconstruct(vrec, (r.start_s, r.end_s), p.vehicle, p.effectiveness, p.hover_throttle,
                             translational=plan.mode == "full",
                             attitude_correction=(c.time_s, c.euler_rad) if c is not None else None,
                             unstabilized=_throttle_cut_span(r))

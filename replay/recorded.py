@@ -15,6 +15,7 @@ differentiates or interpolates across one.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -103,6 +104,16 @@ class RecordedSignals:
     voltage: Channel | None = None
     notes: tuple[str, ...] = field(default_factory=tuple)
     rate_integrators: Channel | None = None
+
+    def with_rates_advanced(self, lead_s: float) -> "RecordedSignals":
+        """These signals with the body rates moved ``lead_s`` earlier: the vehicle's own rates
+        when the log's are a gyro filtered with that group delay
+        (:func:`flightlog.replay.log_replay.vehicle_rate_lead_s`)."""
+        if self.rates is None or lead_s == 0.0:
+            return self
+        rates = Channel(self.rates.time_s - lead_s, self.rates.values,
+                        f"{self.rates.source} advanced {lead_s * 1000:.1f} ms", self.rates.unit)
+        return dataclasses.replace(self, rates=rates)
 
     def sources(self) -> dict[str, str]:
         """Signal name -> log field, for the signals found."""

@@ -20,7 +20,8 @@ from flightlog.replay.disturbances import (
     BoundedRandomTorque, ConstantTorque, DisturbanceContext, DisturbanceSet, DrydenWind,
 )
 from flightlog.replay.identify import loop_margins, stable_effectiveness
-from flightlog.replay.kernels import shape_angle, sqrt_controller
+from flightlog.replay import log_replay as log_replay_module
+from flightlog.replay.kernels import lowpass2_delay_s, lowpass2_step, shape_angle, sqrt_controller
 from flightlog.replay.log_replay import replay_log
 from flightlog.replay.mission import fly
 from flightlog.replay.estimator import estimator_correction
@@ -194,6 +195,60 @@ def test_self_replay_with_the_matching_controller_reproduces_the_flight(fast_mis
     for axis in ("roll", "pitch", "yaw"):
         fid = run.fidelity[axis]
         assert fid["n"] > 1000 and fid["ratio"] < bound, (axis, fid)
+
+
+def test_lowpass2_delay_is_the_filters_lag_on_a_ramp():
+    """A ramp through the two-pole Butterworth (400 Hz, 20 Hz cutoff) comes out, once settled,
+    as the ramp delayed by sqrt(2) / (2 pi 20 Hz) = 11.25 ms."""
+    dt, cutoff = 1.0 / 400.0, 20.0
+    t = np.arange(0.0, 2.0, dt)
+    mem = np.zeros(2)
+    out = np.array([lowpass2_step(mem, 0, float(v), cutoff, dt, k == 0) for k, v in enumerate(t)])
+    lag = float(np.mean(t[400:] - out[400:]))
+    assert lowpass2_delay_s(cutoff) == pytest.approx(math.sqrt(2.0) / (2.0 * math.pi * cutoff))
+    assert lag == pytest.approx(lowpass2_delay_s(cutoff), rel=0.03)
+    assert lowpass2_delay_s(0.0) == 0.0
+
+
+def _ardupilot_style_log(path, log_rate_hz: float = 50.0):
+    """The known-truth flight logged as ArduPilot logs it: RATE's body rates are the gyro after
+    INS_GYRO_FILTER (the signal the rate loop read), not the plant's rates, and ATT's AHRS is an
+    EKF (so the replay cannot tell it from a real log)."""
+    mission = fly(outdoor_wind(240.0, vehicle=VEHICLE, disturbances=DISTURBANCE), "as_flown", seed=SEED,
+                  log_rate_hz=400.0)
+    frames = dict(mission.frames)
+    parm = frames["PARM"]
+    cutoff = float(parm.loc[parm["Name"] == "INS_GYRO_FILTER", "Value"].iloc[0])
+    rate = frames["RATE"].copy()
+    dt = float(np.median(np.diff(rate["TimeUS"].to_numpy()))) * 1e-6
+    for col in ("R", "P", "Y"):
+        mem = np.zeros(2)
+        rate[col] = [lowpass2_step(mem, 0, float(v), cutoff, dt, k == 0) for k, v in enumerate(rate[col].to_numpy())]
+    frames["RATE"] = rate
+    step = int(round(400.0 / log_rate_hz))
+    for name in ("ATT", "RATE", "CTUN", "RCOU", "PSCN", "PSCE", "PSCD"):
+        frames[name] = frames[name].iloc[::step].reset_index(drop=True)
+    frames["ATT"] = frames["ATT"].assign(AEKF=np.uint8(3))
+    write_dataflash(path, frames)
+    return flightlog.read(path), cutoff
+
+
+def test_self_replay_of_an_ardupilot_style_log_flies_the_rates_before_the_gyro_filter(tmp_path, monkeypatch):
+    """Known truth logged the ArduPilot way (RATE = filtered gyro, 50 Hz): the vehicle's rates are
+    the logged ones 11.3 ms earlier (the filter's group delay), so the simulated loop, filtering
+    them again, measures what the log recorded. Measured 0.010 / 0.010 / 0.009 against 0.051 /
+    0.053 / 0.060 when the logged rates are flown as the plant's (the filter's lag twice in the
+    loop)."""
+    log, cutoff = _ardupilot_style_log(tmp_path / "ardupilot_style.bin")
+    result = replay_log(log, mode="attitude", controllers=["as_flown"], spreads=False)
+    lead_ms = lowpass2_delay_s(cutoff) * 1000.0
+    assert any("INS_GYRO_FILTER" in n and f"{lead_ms:.1f} ms earlier" in n for n in result.notes)
+    assert all(f"advanced {lead_ms:.1f} ms" in r.sources["rates"] for r in result.reconstructions)
+    monkeypatch.setattr(log_replay_module, "vehicle_rate_lead_s", lambda log, gains: 0.0)
+    twice = replay_log(log, mode="attitude", controllers=["as_flown"], spreads=False)
+    for axis in ("roll", "pitch", "yaw"):
+        ratio, without = result.runs[0].fidelity[axis]["ratio"], twice.runs[0].fidelity[axis]["ratio"]
+        assert ratio < 0.03 and without > 2.0 * ratio, (axis, ratio, without)
 
 
 def test_estimator_correction_recovers_a_known_offset_between_attitude_and_gyro_integral():
