@@ -29,14 +29,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightlog import ardupilot
-from flightlog.evaluation.flags import Flag, error_records, true_runs
+from flightlog.evaluation.flags import GRAVITY_MSS, Flag, error_records, true_runs
 from flightlog.evaluation.height import HeightTrack
 from flightlog.evaluation.lift import ThrottleTrack
 from flightlog.log import FlightLog
 from flightlog.timegaps import isolated_stamps
 from flightlog.vehicle_rows import vehicle_table
-
-GRAVITY_MSS = 9.80665
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,8 @@ end_s`` for an instant). Kinds (:data:`FLAG_KINDS`):
                      failsafe reason)
 ``ekf``              EKF variance (ERR EKFCHECK), lane / primary switch (ERR EKF_PRIMARY, EV 67),
                      resets (EV 60 altitude, 62 yaw, 85-87 source set), an altitude estimate that
-                     departs from the barometer
+                     departs from the barometer, an attitude estimate that departs from the
+                     accelerometers' gravity direction while the vehicle is still
 ``logging_gap``      no record for far longer than the log's record interval
 ``aborted_land``     LAND / RTL entered and then abandoned before touchdown
 ``ground_test``      armed without flying (motors at idle, or height change without lift)
@@ -31,6 +32,7 @@ from dataclasses import dataclass
 from typing import Iterable
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 
 from flightlog import ardupilot
 from flightlog.log import FlightLog
@@ -211,6 +213,65 @@ def _pwm_saturation(log: FlightLog, table, cols: tuple[str, ...], name: str, min
     return flags
 
 
+#: the vehicle is still (unaccelerated, not rotating) where the 1 s mean specific force is within
+#: this fraction of 1 g and the 1 s mean |body rate| below STILL_RATE_RAD_S: the accelerometers then
+#: measure gravity alone, whatever the thrust, so they give roll and pitch
+STILL_ACCEL_FRACTION = 0.05
+GRAVITY_MSS = 9.80665
+STILL_RATE_RAD_S = 0.15
+#: ATT differing from the accelerometers' gravity direction by more than this while still, for at
+#: least ATTITUDE_DIVERGENCE_MIN_S, is a wrong attitude estimate
+ATTITUDE_DIVERGENCE_DEG = 20.0
+ATTITUDE_DIVERGENCE_MIN_S = 2.0
+
+
+def attitude_estimate_flags(log: FlightLog) -> list[Flag]:
+    """``ekf`` flags where the logged attitude (ATT Roll/Pitch) differs from the direction of
+    gravity the first IMU's accelerometers measure while the vehicle is still (1 s means:
+    :data:`STILL_ACCEL_FRACTION`, :data:`STILL_RATE_RAD_S`) by more than
+    :data:`ATTITUDE_DIVERGENCE_DEG` for :data:`ATTITUDE_DIVERGENCE_MIN_S` (nan.log: NaN COMPASS_MOT_*
+    zeroed the compass, and DCM's roll ran to 94 deg on a vehicle standing at 12-27 deg). An
+    unaccelerated vehicle's accelerometers read -g in body axes whether it rests on the ground or
+    holds a steady hover, so the check needs no flight state."""
+    imu, att = log.table("IMU"), log.table("ATT")
+    cols = ("AccX", "AccY", "AccZ", "GyrX", "GyrY", "GyrZ")
+    if imu is None or att is None or len(imu) < 20 or len(att) < 2 or not set(cols) <= set(imu.columns) \
+            or not {"Roll", "Pitch"} <= set(att.columns):
+        return []
+    t = imu.numbers("time_s")
+    keep = np.isfinite(t)
+    for name in ("I", "IMU"):  # the first IMU where the message carries several
+        if name in imu.columns:
+            inst = imu.numbers(name)
+            keep &= inst == np.nanmin(inst)
+    t = t[keep]
+    if len(t) < 20:
+        return []
+    width = max(1, int(round(1.0 / float(np.median(np.diff(t))))))
+    acc = np.column_stack([uniform_filter1d(imu.numbers(c)[keep], width) for c in cols[:3]])
+    rate = np.linalg.norm(np.column_stack([uniform_filter1d(np.abs(imu.numbers(c)[keep]), width) for c in cols[3:]]),
+                          axis=1)
+    g = GRAVITY_MSS
+    still = (np.abs(np.linalg.norm(acc, axis=1) - g) < STILL_ACCEL_FRACTION * g) & (rate < STILL_RATE_RAD_S)
+    roll_acc = np.degrees(np.arctan2(-acc[:, 1], -acc[:, 2]))
+    pitch_acc = np.degrees(np.arctan2(acc[:, 0], np.hypot(acc[:, 1], acc[:, 2])))
+    t_att = att.numbers("time_s")
+    ok = np.isfinite(t_att)
+    roll = np.interp(t, t_att[ok], att.numbers("Roll")[ok])
+    pitch = np.interp(t, t_att[ok], att.numbers("Pitch")[ok])
+    diff = np.maximum(np.abs((roll - roll_acc + 180.0) % 360.0 - 180.0), np.abs(pitch - pitch_acc))
+    diff[~np.isfinite(diff)] = 0.0
+    flags = []
+    for first, last in true_runs(still & (diff > ATTITUDE_DIVERGENCE_DEG)):
+        a, b = float(t[first]), float(t[last])
+        if b - a >= ATTITUDE_DIVERGENCE_MIN_S:
+            flags.append(Flag("ekf", a, b, f"the attitude estimate (ATT Roll/Pitch) differs from the accelerometers' "
+                                           f"gravity direction by up to {diff[first:last + 1].max():.0f} deg for "
+                                           f"{b - a:.1f} s while the vehicle was still: the logged attitude is wrong "
+                                           "there"))
+    return flags
+
+
 def log_flags(log: FlightLog, gaps: Iterable[TimeGap]) -> list[Flag]:
     """Every flag that comes straight from the log's records (see the module docstring)."""
-    return err_flags(log) + event_flags(log) + gap_flags(gaps) + saturation_flags(log)
+    return err_flags(log) + event_flags(log) + gap_flags(gaps) + saturation_flags(log) + attitude_estimate_flags(log)

@@ -75,15 +75,46 @@ def motor_function(value: float | None) -> int | None:
     return None
 
 
-def _frame_motor_count(log: FlightLog) -> tuple[int, str]:
-    fc = log.params.get("FRAME_CLASS")
-    if fc is not None and int(fc) in FRAME_CLASS_MOTORS:
-        return FRAME_CLASS_MOTORS[int(fc)], f"FRAME_CLASS {int(fc)}"
+#: frame names in firmware banners -> FRAME_CLASS (AP_Motors_Class::motor_frame_class)
+FRAME_WORD_CLASSES = {"QUAD": 1, "HEXA": 2, "OCTA": 3, "OCTA_QUAD": 4, "OCTAQUAD": 4, "Y6": 5, "TRI": 7,
+                      "SINGLE": 10, "COAX": 11, "DODECA": 12, "DECA": 14}
+#: motors in a 3.0-3.2 MOT format -> FRAME_CLASS (8 motors: an octa; an octaquad build logs the same)
+MOT_COUNT_CLASSES = {4: 1, 6: 2, 8: 3}
+
+
+def _banner_word(log: FlightLog) -> str | None:
     texts = [t.text for t in log.texts] + ([log.firmware.string] if log.firmware is not None else [])
     for text in texts:
         for word in sorted(FRAME_WORDS, key=len, reverse=True):
             if re.search(rf"(Frame:\s*|[\[, ]){word}\b", text.upper()):
-                return FRAME_WORDS[word], f"frame {word} (firmware banner)"
+                return word
+    return None
+
+
+def frame_class_of(log: FlightLog) -> tuple[int | None, str]:
+    """The vehicle's FRAME_CLASS and where it was read: the parameter (3.4 and later), else the
+    frame named in the firmware banner (``Frame: OCTA``; 3.x builds were compiled per frame, whose
+    FRAME parameter is only the orientation), else the MOT format's motor count (3.0-3.2).
+    (None, why) when the log does not say."""
+    fc = log.params.get("FRAME_CLASS")
+    if fc is not None and np.isfinite(fc):
+        return int(fc), f"FRAME_CLASS={int(fc)}"
+    word = _banner_word(log)
+    if word is not None:
+        return FRAME_WORD_CLASSES[word], f"frame {word} (firmware banner)"
+    count = mot_format_motors(log)
+    if count in MOT_COUNT_CLASSES:
+        return MOT_COUNT_CLASSES[count], f"MOT format with Mot1-Mot{count}"
+    return None, "no FRAME_CLASS, frame banner or MOT format"
+
+
+def _frame_motor_count(log: FlightLog) -> tuple[int, str]:
+    fc = log.params.get("FRAME_CLASS")
+    if fc is not None and int(fc) in FRAME_CLASS_MOTORS:
+        return FRAME_CLASS_MOTORS[int(fc)], f"FRAME_CLASS {int(fc)}"
+    word = _banner_word(log)
+    if word is not None:
+        return FRAME_WORDS[word], f"frame {word} (firmware banner)"
     count = mot_format_motors(log)
     if count:
         return count, f"MOT format with Mot1-Mot{count} (the motor count a 3.x build was compiled for)"

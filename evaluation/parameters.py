@@ -24,6 +24,7 @@ from typing import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
+from flightlog.ardupilot import non_finite_params, non_finite_params_note
 from flightlog.evaluation.logseries import clean_dict, frame_of
 from flightlog.log import FlightLog
 
@@ -176,4 +177,7 @@ def parameter_table(log: FlightLog, flights: Iterable = ()) -> ParameterTable:
                                 "non-default values cannot be marked")
     if not rows:
         note = "no parameters in the log"
+    bad = non_finite_params_note(non_finite_params(log.params))
+    if bad:
+        note = f"{note}; parameters {bad}" if note else f"parameters {bad}"
     return ParameterTable(tuple(rows), tuple(changes), bool(defaults), source, note)

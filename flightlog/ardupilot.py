@@ -12,6 +12,7 @@ names.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from typing import Any, Mapping
@@ -666,3 +667,26 @@ HELI_SCOPE = ("traditional helicopter ({why}): the multirotor results do not app
               "collective, not a motor throttle, so lift, hover-throttle and saturation read from it mean "
               "nothing, the outputs drive swashplate servos, not motors, and the replay's plant is a "
               "multirotor; the attitude and height tracking errors are the helicopter's own")
+
+
+def non_finite_params(params) -> list[str]:
+    """Names (sorted) of the parameters whose value is NaN or infinite. ArduPilot computes with
+    such a value wherever it reads it (e.g. COMPASS_MOT_* at NaN zero the compass whenever the
+    throttle is up, and the attitude estimate drifts), so a log that has one says so."""
+    out = []
+    for name, value in params.items():
+        try:
+            if not math.isfinite(float(value)):
+                out.append(name)
+        except (TypeError, ValueError):
+            out.append(name)
+    return sorted(out)
+
+
+def non_finite_params_note(names) -> str:
+    """One line naming NaN / infinite parameters (:func:`non_finite_params`), or ''."""
+    names = list(names)
+    if not names:
+        return ""
+    shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+    return f"{len(names)} not a number: {shown} (the firmware computes with NaN wherever it reads them)"

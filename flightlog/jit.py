@@ -15,8 +15,9 @@ The directory (:func:`cache_root`) is, in order: ``$NUMBA_CACHE_DIR`` when the u
 (numba's own setting, honoured as is); ``$XDG_CACHE_HOME/flightlog/numba`` or
 ``~/.cache/flightlog/numba``; ``<temp dir>/flightlog-<uid>/numba`` (created private, used only
 when it is a real directory owned by this user). Under it, each set of kernel sources gets its
-own folder named by the hash of every flightlog source file that compiles kernels, so a change
-to any kernel recompiles all of them; folders no process used for 30 days are removed. When no
+own folder named by the hash of every flightlog source file that compiles kernels and of the
+package modules they import from (whose constants a kernel freezes), so a change to any of them
+recompiles all kernels; folders no process used for 30 days are removed. When no
 directory is writable the kernels are compiled in memory (slower start, same results): a cache
 is never needed for correctness.
 """
@@ -29,6 +30,7 @@ import hashlib
 import importlib.util
 import logging
 import os
+import re
 import shutil
 import stat
 import tempfile
@@ -45,31 +47,67 @@ _MARKER = b"flightlog.jit import njit"
 _lock = threading.Lock()
 
 
-def _package_dirs() -> list[Path]:
-    dirs = []
+def _package_dirs_of(name: str) -> list[Path]:
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):  # pragma: no cover - a partial install
+        spec = None
+    return [Path(location).resolve() for location in ((spec.submodule_search_locations or []) if spec else [])]
+
+
+_IMPORT = re.compile(rb"^\s*(?:from\s+(flightlog[\w.]*)\s+import|import\s+(flightlog[\w.]*))", re.MULTILINE)
+
+
+def _module_path(name: str, roots: dict[str, Path]) -> Path | None:
+    """The source file of package module ``name`` (``flightlog.replay.vehicle``), if it is one."""
+    for package in sorted(roots, key=len, reverse=True):
+        if name == package or name.startswith(package + "."):
+            rest = name[len(package):].lstrip(".").split(".") if name != package else []
+            base = roots[package].joinpath(*rest) if rest else roots[package]
+            for candidate in (base.with_suffix(".py") if rest else None, base / "__init__.py"):
+                if candidate is not None and candidate.is_file():
+                    return candidate
+    return None
+
+
+def kernel_source_files() -> list[Path]:
+    """The package source files that compile kernels with this module and every package module
+    they import from, transitively (sorted): a kernel freezes the module-level constants it reads
+    (``MAX_MOTORS``, state indices) at compile time, so a change to a module that only defines
+    them must recompile the kernels too."""
+    roots = {}
     for name in KERNEL_PACKAGES:
-        try:
-            spec = importlib.util.find_spec(name)
-        except (ImportError, ValueError):  # pragma: no cover - a partial install
-            spec = None
-        for location in (spec.submodule_search_locations or []) if spec is not None else []:
-            dirs.append(Path(location).resolve())
-    return dirs
+        dirs = _package_dirs_of(name)
+        if dirs:
+            roots[name] = dirs[0]
+    texts: dict[Path, bytes] = {}
+    for root in dict.fromkeys(roots.values()):
+        for path in sorted(root.rglob("*.py")):
+            try:
+                texts[path] = path.read_bytes()
+            except OSError:  # pragma: no cover - unreadable file: not ours to judge
+                continue
+    todo = [path for path, text in texts.items() if _MARKER in text]
+    used: set[Path] = set()
+    while todo:
+        path = todo.pop()
+        if path in used:
+            continue
+        used.add(path)
+        for match in _IMPORT.finditer(texts[path]):
+            dep = _module_path((match.group(1) or match.group(2)).decode(), roots)
+            if dep is not None and dep in texts and dep not in used:
+                todo.append(dep)
+    return sorted(used)
 
 
 @functools.lru_cache(maxsize=1)
 def kernel_sources_hash() -> str:
-    """sha256 (hex, 16 digits) of every package source file that compiles kernels with this module."""
+    """sha256 (hex, 16 digits) of :func:`kernel_source_files`."""
     digest = hashlib.sha256()
-    for root in _package_dirs():
-        for path in sorted(root.rglob("*.py")):
-            try:
-                text = path.read_bytes()
-            except OSError:  # pragma: no cover - unreadable file: not ours to judge
-                continue
-            if _MARKER in text:
-                digest.update(path.name.encode())
-                digest.update(text)
+    for path in kernel_source_files():
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 
 

@@ -69,7 +69,10 @@ PARM_TIME_S = 0.05
 FIRST_RECORD_S = 0.001
 
 #: frame name -> ArduPilot's "Frame:" banner text
-FRAME_BANNERS = {"quad-x": "QUAD/X", "quad-plus": "QUAD/PLUS", "hexa-x": "HEXA/X"}
+#: our frame name -> ArduPilot's "Frame: CLASS/TYPE" banner
+FRAME_BANNERS = {"quad-x": "QUAD/X", "quad-plus": "QUAD/PLUS", "quad-h": "QUAD/H", "hexa-x": "HEXA/X",
+                 "hexa-plus": "HEXA/PLUS", "octa-x": "OCTA/X", "octa-plus": "OCTA/PLUS", "octaquad-x": "OCTAQUAD/X",
+                 "octaquad-plus": "OCTAQUAD/PLUS"}
 
 MESSAGE_ORDER = ("PARM", "MSG", "VER", "MODE", "ARM", "EV", "ATT", "RATE", "PSCN", "PSCE", "PSCD",
                  "CTUN", "RCOU")

@@ -45,7 +45,7 @@ from scipy.signal import lfilter
 from flightlog.replay.ardupilot_gains import AsFlownGains
 from flightlog.replay.controllers.base import torque_per_unit_output
 from flightlog.replay.recorded import RecordedSignals, gap_free_spans
-from flightlog.replay.vehicle import FRAME_LAYOUTS, GRAVITY_MPS2, VehicleParams, preset, vehicle_to_toml
+from flightlog.replay.vehicle import FRAME_LAYOUTS, GRAVITY_MPS2, VehicleParams, ardupilot_frame, preset, vehicle_to_toml
 
 PROVENANCES = ("log", "parameter", "identified", "prior")
 AXES = ("roll", "pitch", "yaw")
@@ -74,12 +74,6 @@ HOVER_CLIMB_MPS, HOVER_ACCEL_MPS2, HOVER_TILT_DEG = 0.3, 0.5, 20.0
 #: fewest steady-hover samples for an identified hover throttle
 MIN_HOVER_SAMPLES = 30
 MASS_PRIOR_KG = (0.5, 1.5, 10.0)
-#: ArduPilot FRAME (3.x) -> our frame name (0 plus, 1 X; others not modelled)
-_FRAME_3X = {0: "quad-plus", 1: "quad-x"}
-#: (FRAME_CLASS, FRAME_TYPE) -> our frame name
-_FRAME_4X = {(1, 0): "quad-plus", (1, 1): "quad-x", (2, 1): "hexa-x"}
-
-
 @dataclass(frozen=True)
 class Estimate:
     """One identified quantity.
@@ -223,23 +217,32 @@ class IdentifiedVehicle:
 # ----------------------------------------------------------------------------- frame
 
 
-def _frame(params: Mapping[str, float]) -> tuple[str, str, list[str]]:
+def _frame(params: Mapping[str, float], frame_class: tuple[int | None, str] | None = None
+           ) -> tuple[str, str, list[str]]:
+    """The frame layout: FRAME_CLASS and FRAME_TYPE (4.x), or the class the log implies
+    (``frame_class``: :func:`flightlog.evaluation.motors.frame_class_of`, e.g. a 3.x banner's
+    ``Frame: OCTA``) with FRAME as the orientation (3.x numbers it as FRAME_TYPE does); a quad
+    when the log names no class."""
     notes: list[str] = []
     if "FRAME_CLASS" in params:
-        key = (int(params["FRAME_CLASS"]), int(params.get("FRAME_TYPE", 1)))
-        frame = _FRAME_4X.get(key)
-        if frame is not None:
-            return frame, f"FRAME_CLASS={key[0]} FRAME_TYPE={key[1]}", notes
-        notes.append(f"FRAME_CLASS={key[0]} FRAME_TYPE={key[1]} is not modelled: replayed as quad-x")
-        return "quad-x", "prior (frame not modelled)", notes
-    if "FRAME" in params:
-        frame = _FRAME_3X.get(int(params["FRAME"]))
-        if frame is not None:
-            return frame, f"FRAME={int(params['FRAME'])}", notes
-        notes.append(f"FRAME={int(params['FRAME'])} is not modelled: replayed as quad-x")
-        return "quad-x", "prior (frame not modelled)", notes
-    notes.append("no FRAME_CLASS / FRAME in the log: replayed as quad-x")
-    return "quad-x", "prior (no frame parameter)", notes
+        cls, cls_source = int(params["FRAME_CLASS"]), f"FRAME_CLASS={int(params['FRAME_CLASS'])}"
+    elif frame_class is not None and frame_class[0] is not None:
+        cls, cls_source = frame_class
+    else:
+        cls, cls_source = 1, "a quad (the log names no frame class)"
+    orientation_name = "FRAME_TYPE" if "FRAME_CLASS" in params else "FRAME"
+    orientation = params.get(orientation_name)
+    if orientation is None or not math.isfinite(float(orientation)):
+        orientation_name, orientation = "X (no FRAME_TYPE / FRAME)", 1
+    source = f"{cls_source}, {orientation_name}" + (f"={int(orientation)}" if orientation_name in ("FRAME", "FRAME_TYPE")
+                                                      else "")
+    frame = ardupilot_frame(cls, int(orientation))
+    if frame is not None:
+        if cls_source.startswith("a quad"):
+            notes.append("the log names no frame class (no FRAME_CLASS, frame banner or MOT format): replayed as a quad")
+        return frame, source, notes
+    notes.append(f"frame {source} is not modelled: replayed as quad-x")
+    return "quad-x", "prior (frame not modelled)", notes
 
 
 # ----------------------------------------------------------------------------- hover
@@ -536,9 +539,11 @@ def _battery(rec: RecordedSignals, windows, params: Mapping[str, float]) -> dict
 
 
 def identify(rec: RecordedSignals, params: Mapping[str, float], gains: AsFlownGains,
-             windows: Sequence[tuple[float, float]]) -> IdentifiedVehicle:
-    """Identify the plant from a log's recorded signals over its airborne ``windows`` (s since boot)."""
-    frame, frame_source, notes = _frame(params)
+             windows: Sequence[tuple[float, float]], frame_class: tuple[int | None, str] | None = None
+             ) -> IdentifiedVehicle:
+    """Identify the plant from a log's recorded signals over its airborne ``windows`` (s since boot);
+    ``frame_class``: the log's FRAME_CLASS and its source where the parameters lack it (:func:`_frame`)."""
+    frame, frame_source, notes = _frame(params, frame_class)
     hover, controller = hover_throttle(rec, windows, params)
     eff, motor, eff_notes = effectiveness(rec, windows, gains)
     lo, mid, hi = MASS_PRIOR_KG

@@ -37,7 +37,7 @@ import pandas as pd
 
 from flightlog.evaluation.document import Evaluation, FlightEvaluation, PhaseEvaluation, evaluate
 from flightlog.evaluation.metrics import window_metrics
-from flightlog.evaluation.motors import mot_format_motors
+from flightlog.evaluation.motors import frame_class_of
 from flightlog.evaluation.phases import Flight, Phase
 from flightlog.evaluation.signals import SignalPair, discover, extract
 from flightlog.ardupilot import parse_firmware
@@ -548,19 +548,6 @@ def vehicle_rate_lead_s(log: FlightLog, gains: AsFlownGains) -> float:
     return 0.0 if logs_plant_rates(log) else lowpass2_delay_s(gains.gyro_filter_hz)
 
 
-def frame_motor_note(log: FlightLog) -> str:
-    """A 3.0-3.2 log whose MOT format is not a quad's (an octo build logs Mot1..Mot8): its FRAME
-    parameter is only the orientation, so the identified plant, whose frame comes from FRAME /
-    FRAME_CLASS, is a quad. Says so, or ''."""
-    motors = mot_format_motors(log)
-    if not motors or motors == 4 or "FRAME_CLASS" in log.params:
-        return ""
-    frame = log.params.get("FRAME")
-    return (f"the log's MOT format has Mot1-Mot{motors}: a build for {motors} motors (FRAME"
-            f"{'=' + str(int(frame)) if frame is not None else ''} is only its orientation); the replay's plant "
-            "is a quad here, so the replayed dynamics are not this vehicle's")
-
-
 def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str] = DEFAULT_CONTROLLERS,
                vehicle: VehicleParams | None = None, disturbances: DisturbanceSet | None = None,
                seed: int = 1, dt_s: float = DEFAULT_DT_S, reconstruct_disturbance: bool = True,
@@ -653,12 +640,9 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
                      "setpoints replayed as one window, ground time included")
     known, vehicle_source = _known_vehicle(log, vehicle)
     airborne = [(w.start_s, w.end_s) for w in windows]
-    ident = identify(vrec, log.params, gains, airborne) if known is None else None
+    ident = identify(vrec, log.params, gains, airborne, frame_class_of(log)) if known is None else None
     if ident is not None:
         notes += list(ident.notes)
-        frame_note = frame_motor_note(log)
-        if frame_note:
-            notes.append(frame_note)
     plant = _plant_of(known) if known is not None else _identified_plant(ident)
     refs = tuple(window_reference(log, plan, w, vrec, plant.vehicle, dt_s) for w in windows)
     for ref in refs:

@@ -1,4 +1,5 @@
-"""Mixers: total thrust and body torques to rotor-speed commands, for quad X, quad + and hexa X.
+"""Mixers: total thrust and body torques to rotor-speed commands, for every frame of
+:data:`flightlog.replay.vehicle.FRAME_LAYOUTS` (quad X / + / H, hexa X / +, octa X / +, octaquad X / +).
 
 The allocation matrix (``flightlog.replay.plant.allocation_matrix``, the pseudo-inverse of the frame's
 effectiveness matrix) gives each motor's thrust. Saturation keeps priorities in the order

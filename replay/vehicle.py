@@ -27,19 +27,34 @@ from flightlog.errors import UsageError
 
 GRAVITY_MPS2 = 9.80665
 
-#: frame name -> ((angle_deg, spin), ...) in ArduPilot motor order; spin +1 = CCW from above
+#: frame name -> ((angle_deg, spin), ...) in ArduPilot motor order (AP_MotorsMatrix's
+#: setup_*_matrix for that class and type); spin +1 = CCW from above. Coaxial pairs (octaquad)
+#: share an angle.
 FRAME_LAYOUTS: dict[str, tuple[tuple[float, int], ...]] = {
     "quad-x": ((45.0, 1), (-135.0, 1), (-45.0, -1), (135.0, -1)),
     "quad-plus": ((90.0, 1), (-90.0, 1), (0.0, -1), (180.0, -1)),
+    "quad-h": ((45.0, -1), (-135.0, -1), (-45.0, 1), (135.0, 1)),
     "hexa-x": ((90.0, -1), (-90.0, 1), (-30.0, -1), (150.0, 1), (30.0, 1), (-150.0, -1)),
+    "hexa-plus": ((0.0, -1), (180.0, 1), (-120.0, -1), (60.0, 1), (-60.0, 1), (120.0, -1)),
+    "octa-x": ((22.5, -1), (-157.5, -1), (67.5, 1), (157.5, 1), (-22.5, 1), (-112.5, 1), (-67.5, -1), (112.5, -1)),
+    "octa-plus": ((0.0, -1), (180.0, -1), (45.0, 1), (135.0, 1), (-45.0, 1), (-135.0, 1), (-90.0, -1), (90.0, -1)),
+    "octaquad-x": ((45.0, 1), (-45.0, -1), (-135.0, 1), (135.0, -1), (-45.0, 1), (45.0, -1), (135.0, 1), (-135.0, -1)),
+    "octaquad-plus": ((0.0, 1), (-90.0, -1), (180.0, 1), (90.0, -1), (-90.0, 1), (0.0, -1), (90.0, 1), (180.0, -1)),
 }
 
-#: ArduPilot FRAME_CLASS / FRAME_TYPE -> our frame name (only the frames we model)
-_AP_FRAMES = {(1, 0): "quad-plus", (1, 1): "quad-x", (2, 1): "hexa-x"}
+#: ArduPilot FRAME_CLASS / FRAME_TYPE -> our frame name (only the frames we model; 3.x's FRAME
+#: numbers its orientations as FRAME_TYPE does: 0 plus, 1 X, 3 H)
+_AP_FRAMES = {(1, 0): "quad-plus", (1, 1): "quad-x", (1, 3): "quad-h", (2, 0): "hexa-plus", (2, 1): "hexa-x",
+              (3, 0): "octa-plus", (3, 1): "octa-x", (4, 0): "octaquad-plus", (4, 1): "octaquad-x"}
 #: our frame name -> (FRAME_CLASS, FRAME_TYPE)
 AP_FRAME_IDS = {name: ids for ids, name in _AP_FRAMES.items()}
 
-MAX_MOTORS = 6
+MAX_MOTORS = 8
+
+
+def ardupilot_frame(frame_class: int, frame_type: int) -> str | None:
+    """Our frame name for ArduPilot's FRAME_CLASS and FRAME_TYPE (or 3.x FRAME), None when not modelled."""
+    return _AP_FRAMES.get((int(frame_class), int(frame_type)))
 
 
 @dataclass(frozen=True)
@@ -51,7 +66,9 @@ class VehicleParams:
     name : str
         Label used in logs and reports.
     frame : str
-        ``"quad-x"``, ``"quad-plus"`` or ``"hexa-x"`` (ArduPilot motor order).
+        A :data:`FRAME_LAYOUTS` name: ``"quad-x"``, ``"quad-plus"``, ``"quad-h"``, ``"hexa-x"``,
+        ``"hexa-plus"``, ``"octa-x"``, ``"octa-plus"``, ``"octaquad-x"``, ``"octaquad-plus"``
+        (ArduPilot motor order).
     mass_kg : float
         Take-off mass including payload, kg.
     inertia_kg_m2 : tuple of 3 floats

@@ -133,8 +133,15 @@ def test_shared_temp_folder_must_be_private(tmp_path):
     assert jit._usable(own, private=True) and (own.stat().st_mode & 0o777) == 0o700
 
 
-def test_cache_key_covers_every_kernel_source():
+def test_cache_key_covers_every_kernel_source_and_the_modules_they_import():
+    """The key hashes each kernel source (plant, simulate, mixer) and the package modules those
+    import from: the mixer and plant freeze ``vehicle.MAX_MOTORS`` into their machine code, so a
+    change to vehicle.py alone (more motors) must not reuse kernels compiled for the old value."""
     from flightlog import jit
 
-    hashed = {p.name for d in jit._package_dirs() for p in d.rglob("*.py") if jit._MARKER in p.read_bytes()}
-    assert {"plant.py", "simulate.py", "mixer.py"} <= hashed
+    files = jit.kernel_source_files()
+    names = {(p.parent.name, p.name) for p in files}
+    assert {("replay", "plant.py"), ("replay", "simulate.py"), ("replay", "mixer.py")} <= names
+    (vehicle,) = [p for p in files if (p.parent.name, p.name) == ("replay", "vehicle.py")]
+    assert jit._MARKER not in vehicle.read_bytes()  # in the key only as a module the kernels import
+    assert files == sorted(files) and len(jit.kernel_sources_hash()) == 16

@@ -234,12 +234,84 @@ def test_records_before_the_first_gps_time_are_counted_in_the_time_note(tmp_path
     assert np.count_nonzero(log.messages["CTUN"]["time_s"].to_numpy() == 0.0) == 21
 
 
-def test_replay_says_an_octo_build_is_replayed_as_a_quad(tmp_path):
-    """robert_lefebvre_octo_PM.log: FRAME=1 (X) and an 8-column MOT format; the replay picks a
-    quad plant from FRAME, and the replay's notes say the replayed dynamics are not this vehicle's."""
-    from flightlog.replay.log_replay import frame_motor_note
+def test_an_octo_build_is_replayed_on_an_octo_plant(tmp_path):
+    """robert_lefebvre_octo_PM.log: FRAME=1 (X) and an 8-column MOT format (3.0: the build is the
+    frame class, FRAME only its orientation): the log's frame class is an octa, and the identified
+    plant is an octa X; a 4-column MOT format stays a quad."""
+    from flightlog.evaluation.motors import frame_class_of
+    from flightlog.replay.identify import _frame
 
     octo = flightlog.read(_timed_301_log(tmp_path / "octo.log", mot_columns=8))
-    note = frame_motor_note(octo)
-    assert "Mot1-Mot8: a build for 8 motors (FRAME=1 is only its orientation)" in note
-    assert frame_motor_note(flightlog.read(_timed_301_log(tmp_path / "quad.log"))) == ""
+    assert frame_class_of(octo) == (3, "MOT format with Mot1-Mot8")
+    frame, source, notes = _frame(octo.params, frame_class_of(octo))
+    assert (frame, source, notes) == ("octa-x", "MOT format with Mot1-Mot8, FRAME=1", [])
+    quad = flightlog.read(_timed_301_log(tmp_path / "quad.log"))
+    assert _frame(quad.params, frame_class_of(quad))[0] == "quad-x"
+
+
+def test_nan_parameters_are_named_by_info_and_the_parameter_table(tmp_path, capsys):
+    """nan.log (3.1.1): COMPASS_MOT_X/Y/Z are NaN, which zeroes the compass whenever the throttle is
+    up. ``info`` names them on its records line and in its JSON, and the report's parameter table
+    note says so; a log without one says nothing."""
+    import json
+
+    from flightlog.app.cli import main
+    from flightlog.evaluation.parameters import parameter_table
+
+    path = _timed_301_log(tmp_path / "nan.log")
+    text = path.read_text().replace("PARM, FRAME, 1.000000", "PARM, FRAME, 1.000000\r\nPARM, COMPASS_MOT_Y, nan\r\n"
+                                    "PARM, COMPASS_MOT_X, nan")
+    path.write_text(text)
+    log = flightlog.read(path)
+    assert sorted(k for k, v in log.params.items() if v != v) == ["COMPASS_MOT_X", "COMPASS_MOT_Y"]
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "parameters, 2 not a number: COMPASS_MOT_X, COMPASS_MOT_Y (the firmware computes with NaN" in out
+    assert main(["info", str(path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["log"]["params_not_finite"] == ["COMPASS_MOT_X", "COMPASS_MOT_Y"]
+    assert "parameters 2 not a number: COMPASS_MOT_X, COMPASS_MOT_Y" in parameter_table(log).note
+    clean = flightlog.read(_timed_301_log(tmp_path / "clean.log"))
+    assert "not a number" not in parameter_table(clean).note
+
+
+def _still_vehicle_log(path, att_roll_deg):
+    """40 s at 50 Hz of a vehicle standing still at 15 deg roll (right side down; IMU: gravity alone, AccY = -g sin 15 deg, small noise),
+    whose ATT roll is ``att_roll_deg(t)``."""
+    import pandas as pd
+
+    from flightlog.formats.dataflash_writer import write_dataflash
+
+    rng = np.random.default_rng(4)
+    t = np.arange(1.0, 41.0, 0.02)
+    tilt = np.radians(15.0)
+    g = 9.80665
+    imu = pd.DataFrame({"TimeUS": (t * 1e6).astype(np.uint64), "I": np.zeros(len(t), dtype=np.uint8),
+                        "GyrX": rng.normal(0, 0.01, len(t)), "GyrY": rng.normal(0, 0.01, len(t)),
+                        "GyrZ": rng.normal(0, 0.01, len(t)), "AccX": rng.normal(0, 0.3, len(t)),
+                        "AccY": g * np.sin(tilt) * -1.0 + rng.normal(0, 0.3, len(t)),
+                        "AccZ": -g * np.cos(tilt) + rng.normal(0, 0.3, len(t)),
+                        "EG": 0, "EA": 0, "T": 25.0, "GH": 1, "AH": 1, "GHz": 1000, "AHz": 1000})
+    ta = t[::5]
+    att = pd.DataFrame({"TimeUS": (ta * 1e6).astype(np.uint64), "DesRoll": 0.0, "Roll": att_roll_deg(ta),
+                        "DesPitch": 0.0, "Pitch": 0.0, "DesYaw": 0.0, "Yaw": 0.0, "AEKF": np.uint8(3)})
+    write_dataflash(path, {"IMU": imu, "ATT": att})
+    return flightlog.read(path)
+
+
+def test_an_attitude_estimate_that_leaves_the_accelerometers_gravity_is_flagged(tmp_path):
+    """A vehicle standing still at 15 deg roll: an ATT that agrees raises nothing; an ATT whose roll
+    runs to 75 deg from 20 s to 25 s (nan.log's DCM with a zeroed compass) is one ``ekf`` flag over
+    that span, and a 1 s excursion is not one."""
+    from flightlog.evaluation.flags import attitude_estimate_flags
+
+    agree = _still_vehicle_log(tmp_path / "agree.bin", lambda t: np.full(len(t), 15.0))
+    assert attitude_estimate_flags(agree) == []
+    diverged = _still_vehicle_log(tmp_path / "diverged.bin", lambda t: np.where((t > 20) & (t < 25), 75.0, 15.0))
+    (flag,) = attitude_estimate_flags(diverged)
+    assert flag.kind == "ekf" and 19.9 <= flag.start_s <= 20.2 and 24.8 <= flag.end_s <= 25.1
+    import re
+
+    found = re.search(r"differs from the accelerometers' gravity direction by up to (\d+) deg for 5\.0 s", flag.message)
+    assert found and 58 <= int(found.group(1)) <= 62, flag.message  # 75 - 15 deg, plus the noise
+    blip = _still_vehicle_log(tmp_path / "blip.bin", lambda t: np.where((t > 20) & (t < 21), 75.0, 15.0))
+    assert attitude_estimate_flags(blip) == []

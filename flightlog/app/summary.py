@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightlog.ardupilot import log_heli_evidence
+from flightlog.ardupilot import log_heli_evidence, non_finite_params
 from flightlog.log import FlightLog
 
 
@@ -69,6 +69,7 @@ def log_summary(log: FlightLog) -> dict:
             "message_types": len(log.messages),
             "records": int(sum(len(t) for t in log.tables.values())),
             "params": len(log.params),
+            "params_not_finite": non_finite_params(log.params),
         },
         "flights": flights(log),
         "messages": {s.name: {"count": s.count, "rate_hz": s.rate_hz} for s in message_stats(log)},

@@ -6,6 +6,7 @@ import argparse
 
 from flightlog.app import numfmt
 from flightlog.app.commands._common import check_output_file, write_text
+from flightlog.ardupilot import non_finite_params_note
 
 STORY_FLAGS = ("crash", "aborted_land", "ground_test", "placeholder_setpoint", "low_rate")
 MAX_LISTED = 40  # events / issues / texts shown in the terminal before "... and N more"
@@ -114,7 +115,8 @@ def render_text(summary: dict, stats, sufficiency: list[dict], segmentation: dic
         f"firmware   {fw['string'] if fw else 'unknown'}",
         f"time       {_time(log['start_s'])} .. {_time(log['end_s'])} s since boot "
         f"({log['duration_s']:.1f} s)" if log["duration_s"] == log["duration_s"] else "time       no timed records",
-        f"records    {log['records']:,} in {log['message_types']} message types; {log['params']} parameters",
+        f"records    {log['records']:,} in {log['message_types']} message types; {log['params']} parameters"
+        + (f", {non_finite_params_note(log['params_not_finite'])}" if log.get("params_not_finite") else ""),
         "",
         f"armed ({len(summary['flights'])} intervals, arm to disarm)",
     ]
