@@ -32,7 +32,6 @@ from dataclasses import dataclass
 from typing import Iterable
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
 
 from flightlog import ardupilot
 from flightlog.log import FlightLog
@@ -225,6 +224,18 @@ ATTITUDE_DIVERGENCE_DEG = 20.0
 ATTITUDE_DIVERGENCE_MIN_S = 2.0
 
 
+def moving_mean(values: np.ndarray, width: int) -> np.ndarray:
+    """Centred moving mean over ``width`` samples, over the samples there are at the ends (numpy
+    only: ``info`` loads no scipy)."""
+    values = np.asarray(values, dtype=np.float64)
+    n = len(values)
+    half = width // 2
+    csum = np.concatenate(([0.0], np.cumsum(values)))
+    lo = np.clip(np.arange(n) - half, 0, n)
+    hi = np.clip(np.arange(n) - half + width, 0, n)
+    return (csum[hi] - csum[lo]) / np.maximum(hi - lo, 1)
+
+
 def attitude_estimate_flags(log: FlightLog) -> list[Flag]:
     """``ekf`` flags where the logged attitude (ATT Roll/Pitch) differs from the direction of
     gravity the first IMU's accelerometers measure while the vehicle is still (1 s means:
@@ -248,8 +259,8 @@ def attitude_estimate_flags(log: FlightLog) -> list[Flag]:
     if len(t) < 20:
         return []
     width = max(1, int(round(1.0 / float(np.median(np.diff(t))))))
-    acc = np.column_stack([uniform_filter1d(imu.numbers(c)[keep], width) for c in cols[:3]])
-    rate = np.linalg.norm(np.column_stack([uniform_filter1d(np.abs(imu.numbers(c)[keep]), width) for c in cols[3:]]),
+    acc = np.column_stack([moving_mean(imu.numbers(c)[keep], width) for c in cols[:3]])
+    rate = np.linalg.norm(np.column_stack([moving_mean(np.abs(imu.numbers(c)[keep]), width) for c in cols[3:]]),
                           axis=1)
     g = GRAVITY_MSS
     still = (np.abs(np.linalg.norm(acc, axis=1) - g) < STILL_ACCEL_FRACTION * g) & (rate < STILL_RATE_RAD_S)

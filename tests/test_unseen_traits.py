@@ -315,3 +315,11 @@ def test_an_attitude_estimate_that_leaves_the_accelerometers_gravity_is_flagged(
     assert found and 58 <= int(found.group(1)) <= 62, flag.message  # 75 - 15 deg, plus the noise
     blip = _still_vehicle_log(tmp_path / "blip.bin", lambda t: np.where((t > 20) & (t < 21), 75.0, 15.0))
     assert attitude_estimate_flags(blip) == []
+
+
+def test_moving_mean_is_centred_and_exact_at_the_ends():
+    from flightlog.evaluation.flags import moving_mean
+
+    x = np.arange(10.0)
+    assert np.allclose(moving_mean(x, 3)[1:-1], x[1:-1]) and moving_mean(x, 3)[0] == 0.5 and moving_mean(x, 3)[-1] == 8.5
+    assert np.allclose(moving_mean(np.ones(7), 4), 1.0)
