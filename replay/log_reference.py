@@ -278,15 +278,50 @@ def _column(log: FlightLog, message: str, column: str) -> tuple[np.ndarray, np.n
     return t, v[ok][idx]
 
 
+def target_offset_rates(log: FlightLog, letter: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(time_s, velocity, acceleration) of the position target's offset on one axis of a log whose
+    PSCN/PSCE/PSCD carry both DP* and TP* (4.x with position offsets, e.g. the 4.7-dev
+    ``andy8901`` log), None without both.
+
+    Such a log's AC_PosControl logs the desired position, velocity and acceleration (DP*, DV*, DA*:
+    the path the mode asked for) and the target position (TP* = DP* + the offset, e.g. the
+    rangefinder's surface-tracking offset on the vertical, logged on its own as PSOT), and its
+    velocity target adds the offset's velocity to DV* (TV* = DV* + offset velocity + the position
+    correction; likewise the acceleration). The offset's velocity is ``d(TP*)/dt - DV*``, from the
+    logged samples (TP* is continuous where DP* and the offset jump against each other when the
+    offset is reset), its acceleration the derivative of that. Zero where DP* = TP*."""
+    frame = log.messages.get(f"PSC{letter}")
+    names = (f"TP{letter}", f"DP{letter}", f"DV{letter}")
+    if frame is None or "time_s" not in frame.columns or any(n not in frame.columns for n in names):
+        return None
+    t = frame["time_s"].to_numpy(dtype=np.float64)
+    tp, dv = (frame[n].to_numpy(dtype=np.float64) for n in (names[0], names[2]))
+    ok = np.isfinite(t) & np.isfinite(tp) & np.isfinite(dv)
+    t, idx = np.unique(t[ok], return_index=True)
+    if len(t) < 3:
+        return None
+    tp, dv = tp[ok][idx], dv[ok][idx]
+    vel = np.gradient(tp, t) - dv
+    return t, vel, np.gradient(vel, t)
+
+
 def _feedforward(log: FlightLog, t_grid: np.ndarray, pos: np.ndarray, letter: str, dt_s: float,
                  sources: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity and acceleration feed-forward: PSC DV*/DA* when logged, else derivatives of the
-    smoothed target (NED signs as ``pos``)."""
+    """Velocity and acceleration feed-forward: PSC DV*/DA* when logged (plus the target offset's
+    rates where DP* and TP* are both logged, :func:`target_offset_rates`), else derivatives of the smoothed target (NED
+    signs as ``pos``)."""
     dv = _column(log, f"PSC{letter}", f"DV{letter}")
     da = _column(log, f"PSC{letter}", f"DA{letter}")
     if dv is not None and da is not None:
+        vel, acc = np.interp(t_grid, *dv), np.interp(t_grid, *da)
         sources[f"feedforward_{letter}"] = f"PSC{letter}.DV{letter}/DA{letter}"
-        return np.interp(t_grid, *dv), np.interp(t_grid, *da)
+        offset = target_offset_rates(log, letter)
+        if offset is not None:
+            t, o_vel, o_acc = offset
+            vel = vel + np.interp(t_grid, t, o_vel)
+            acc = acc + np.interp(t_grid, t, o_acc)
+            sources[f"feedforward_{letter}"] += f" + the target offset's rates (d(TP{letter})/dt - DV{letter})"
+        return vel, acc
     vel = _derivative(pos, dt_s, FF_SMOOTH_S)
     sources[f"feedforward_{letter}"] = "derivatives of the smoothed target"
     return vel, _derivative(vel, dt_s, FF_SMOOTH_S)
