@@ -424,6 +424,16 @@ def _position_channels(log: FlightLog, values: np.ndarray, plan: ReplayPlan, t_g
     return pos0[0], pos0[1], pos0[2]
 
 
+def recorded_position(plan: ReplayPlan, t_grid: np.ndarray) -> np.ndarray:
+    """The logged position the full-mode reference is compared with (the actuals of the x, y and
+    vertical pairs, as the window's initial state takes them), NED m, on ``t_grid``."""
+    out = np.zeros((len(t_grid), 3))
+    for col, axis in enumerate(("x", "y", plan.vertical)):
+        t, des, act = finite_samples(plan.pairs[axis])
+        out[:, col] = (-1.0 if col == 2 else 1.0) * _actual_at(t_grid, t, act, des)
+    return out
+
+
 def window_reference(log: FlightLog, plan: ReplayPlan, window: ReplayWindow, rec: RecordedSignals,
                      vehicle: VehicleParams, dt_s: float) -> LogReference:
     """The reference of one window and the recorded state at its start (module docstring)."""

@@ -55,9 +55,13 @@ from flightlog.replay.fidelity import aggregate, compare, output_fidelity
 from flightlog.replay.frames import FIRMWARE_VERSION, state_frames, virtual_source
 from flightlog.replay.identify import AXES, IdentifiedVehicle, identify
 from flightlog.replay.log_reference import (
-    LogReference, ReplayPlan, ReplayWindow, check_mode, plan_replay, replay_windows, setpoint_span, window_reference,
+    LogReference, ReplayPlan, ReplayWindow, check_mode, plan_replay, recorded_position, replay_windows, setpoint_span,
+    window_reference,
 )
 from flightlog.replay.output_error import refine_effectiveness
+from flightlog.replay.position_estimate import (
+    DESCRIPTION as NAVIGATION_MODEL, PositionCorrection, position_correction,
+)
 from flightlog.replay.recorded import RecordedSignals, recorded_signals
 from flightlog.replay.reconstruct import GRID_HZ, SMOOTH_SAMPLES, Reconstruction, reconstruct
 from flightlog.replay.registry import canonical_name, controller_gains, make_controller
@@ -176,6 +180,9 @@ class ReplayResult:
     corrections: tuple[EstimatorCorrection, ...] = ()
     """One estimator correction per window (``flightlog.replay.estimator``); empty: the controllers
     measured the simulated attitude itself and fidelity compares it with ATT."""
+    positions: tuple[PositionCorrection, ...] = ()
+    """Full mode: one navigation correction per window (``flightlog.replay.position_estimate``);
+    empty: the controllers measured the simulated position itself."""
 
     @property
     def windows_s(self) -> list[list[float]]:
@@ -214,11 +221,17 @@ class ReplayResult:
     def estimator_summary(self) -> dict:
         """Which attitude the controllers measured and the fidelity compares, with the correction's size."""
         if not self.corrections:
-            return {"model": "none: the controllers measure the simulated attitude; fidelity compares it with ATT",
-                    "windows": []}
-        return {"model": ESTIMATOR_MODEL,
-                "windows": [{"window_s": [float(c.time_s[0]), float(c.time_s[-1])], "summary": c.summary()}
-                            for c in self.corrections]}
+            doc = {"model": "none: the controllers measure the simulated attitude; fidelity compares it with ATT",
+                   "windows": []}
+        else:
+            doc = {"model": ESTIMATOR_MODEL,
+                   "windows": [{"window_s": [float(c.time_s[0]), float(c.time_s[-1])], "summary": c.summary()}
+                               for c in self.corrections]}
+        if self.positions:
+            doc["position"] = {"model": NAVIGATION_MODEL,
+                               "windows": [{"window_s": [float(c.time_s[0]), float(c.time_s[-1])],
+                                            "summary": c.summary()} for c in self.positions]}
+        return doc
 
     def to_dict(self) -> dict:
         """The ``flightlog.replay/2`` document (dump with ``flightlog.jsonout.dumps``)."""
@@ -352,12 +365,16 @@ def _controller(name: str, plant: _Plant, log: FlightLog, gains: AsFlownGains, i
 def _simulate_windows(ctrl: Controller, plant: _Plant, refs: Sequence[LogReference],
                       recons: Sequence[Reconstruction | None], extra: DisturbanceSet | None, seed: int,
                       dt_s: float, rec: RecordedSignals,
-                      corrections: Sequence[EstimatorCorrection | None] | None = None) -> tuple[SimulationResult, ...]:
+                      corrections: Sequence[EstimatorCorrection | None] | None = None,
+                      positions: Sequence[PositionCorrection | None] | None = None) -> tuple[SimulationResult, ...]:
+    """Each window's simulation; ``corrections`` / ``positions`` are added to the attitude / the
+    position the controller measures (``flightlog.replay.estimator``, ``flightlog.replay.position_estimate``)."""
     record_every = max(1, int(round(1.0 / (RECORD_HZ * dt_s))))
     rng = np.random.default_rng(seed)
     results = []
     corrections = corrections or [None] * len(refs)
-    for ref, recon, corr in zip(refs, recons, corrections):
+    positions = positions or [None] * len(refs)
+    for ref, recon, corr, pos in zip(refs, recons, corrections, positions):
         members = tuple(extra.members) if extra is not None else ()
         memory0 = None
         if recon is not None:
@@ -366,7 +383,8 @@ def _simulate_windows(ctrl: Controller, plant: _Plant, refs: Sequence[LogReferen
         results.append(simulate(ctrl, plant.vehicle, ref.reference, x0=ref.x0, disturbances=DisturbanceSet(members),
                                 rng=rng, plant_options=ref.plant_options, record_every=record_every,
                                 memory0=memory0, disturbance_rate_hz=reconstructed_disturbance_rate_hz(ref, recon),
-                                attitude_offset_rad=corr.euler_rad if corr is not None else None))
+                                attitude_offset_rad=corr.euler_rad if corr is not None else None,
+                                position_offset_m=pos.ned_m if pos is not None else None))
     return tuple(results)
 
 
@@ -551,7 +569,7 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
                seed: int = 1, dt_s: float = DEFAULT_DT_S, reconstruct_disturbance: bool = True,
                spreads: bool = True, identify_by_output_error: bool = True,
                recorded: Evaluation | None = None, tuning: str = "as_logged",
-               tuning_environment: str = "outdoor", estimator: bool = True) -> ReplayResult:
+               tuning_environment: str = "outdoor", estimator: bool = True, navigation: bool = False) -> ReplayResult:
     """Replay ``log`` (module docstring).
 
     Parameters
@@ -579,6 +597,12 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
         With a reconstruction: every run's controller measures the simulated attitude plus the
         estimator correction (``flightlog.replay.estimator``), and the attitude fidelity compares
         that estimate with ATT. False: the controllers measure the simulated attitude itself.
+    navigation : bool
+        Full mode with a reconstruction and a logged velocity: every run's controller measures the
+        simulated position plus the navigation correction (``flightlog.replay.position_estimate``:
+        the logged position less the integral of the logged velocity), and the position fidelity
+        compares that estimate with the logged position. False (the default; measured and not
+        made the default: docs/replay_real_logs.md): the simulated position itself.
     recorded : Evaluation, optional
         ``evaluate(log)`` (automatic phases) when the caller already has it: its pairs and
         flights are used instead of evaluating the log again (its step responses are left out
@@ -644,6 +668,10 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
     corrections = (tuple(estimator_correction(rec, r.reference.time_s) for r in refs)
                    if can_reconstruct and estimator else ())
     corr = corrections or None
+    positions = (tuple(position_correction(recorded_position(plan, r.reference.time_s), rec.velocity,
+                                           r.reference.time_s) for r in refs)
+                 if can_reconstruct and navigation and plan.mode == "full" and rec.velocity is not None else ())
+    pos = positions or None
 
     def recons_for(p: _Plant, corrected: bool = True) -> list[Reconstruction | None]:
         if not can_reconstruct:
@@ -689,7 +717,7 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
                          f"({recon_note})")
             continue
         ctrl = _controller(name, plant, log, gains, ident, tuned)
-        results = _simulate_windows(ctrl, plant, refs, recons, disturbances, seed, dt_s, rec, corr)
+        results = _simulate_windows(ctrl, plant, refs, recons, disturbances, seed, dt_s, rec, corr, pos)
         run_log = _run_log(log, _replay_frames(results, refs, corr), f"<replay of {log.source.path} with {ctrl.name}>")
         pairs = _pairs_of(run_log, recorded.pairs)
         evaluation = Evaluation(log=run_log, flights=_evaluate_over(pairs, eval_flights), pairs=pairs,
@@ -702,7 +730,7 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
         variant_fids = []
         for vplant, vrecons in variant_plants:
             vctrl = _controller(name, vplant, log, gains, ident, tuned)
-            vresults = _simulate_windows(vctrl, vplant, refs, vrecons, disturbances, seed, dt_s, rec, corr)
+            vresults = _simulate_windows(vctrl, vplant, refs, vrecons, disturbances, seed, dt_s, rec, corr, pos)
             vlog = _run_log(log, _replay_frames(vresults, refs, corr), f"<variant of {ctrl.name}>")
             vpairs = _pairs_of(vlog, recorded.pairs)
             variant_fids.append([compare(recorded.pairs, vpairs, w) for w in per_flight_windows])
@@ -715,7 +743,7 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
         notes += [w for w in warnings if w not in notes]
     return ReplayResult(log, plan.mode, mode, recorded, tuple(runs), refs, plant.vehicle, ident, vehicle_source,
                         tuple(r for r in recons if r is not None), recon_note, gains, tuple(dict.fromkeys(notes)),
-                        disturbances.describe() if disturbances is not None else None, seed, corrections)
+                        disturbances.describe() if disturbances is not None else None, seed, corrections, positions)
 
 
 def _output_error_effectiveness(ident: IdentifiedVehicle, log: FlightLog, gains: AsFlownGains, rec: RecordedSignals,

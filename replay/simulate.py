@@ -32,7 +32,7 @@ from flightlog.replay.controllers.hybrid_abs import hybrid_step
 from flightlog.replay.disturbances import Clearance, DisturbanceContext, DisturbanceSet, DisturbanceSeries
 from flightlog.replay.mixer import mix
 from flightlog.replay.plant import (
-    P_GROUND_D, S_PD, S_ROLL, S_SIZE, S_VN, PlantOptions, ground_contact, pack_plant, rk4_step,
+    P_GROUND_D, S_PD, S_PN, S_ROLL, S_SIZE, S_VN, PlantOptions, ground_contact, pack_plant, rk4_step,
 )
 from flightlog.replay.sensors import IDEAL, SM_SIZE, SN_ON, SensorModel, sense
 from flightlog.replay.vehicle import MAX_MOTORS, VehicleParams
@@ -183,13 +183,17 @@ _ST_SIZE = 3
 @njit(cache=True, inline="always")
 def _sense(k, x, acc, refs, armed, att_offset, meas, ref, sensor, sens_err, ext_every, smem, ring):
     """Step ``k``'s controller inputs: the measurement (state + acceleration, the attitude plus
-    ``att_offset``'s row ``k`` -- or its only row -- in rad, then through the sensor model when
-    there is one) and the reference (idle while disarmed). Returns whether the motors are armed."""
+    ``att_offset``'s row ``k`` -- or its only row -- in rad, and with six columns the position
+    plus its columns 3-5 in m, then through the sensor model when there is one) and the
+    reference (idle while disarmed). Returns whether the motors are armed."""
     for i in range(S_SIZE):
         meas[i] = x[i]
     row = k if att_offset.shape[0] > 1 else 0
     for i in range(3):
         meas[S_ROLL + i] += att_offset[row, i]
+    if att_offset.shape[1] > 3:
+        for i in range(3):
+            meas[S_PN + i] += att_offset[row, 3 + i]
     for i in range(3):
         meas[M_ACC + i] = acc[i]
     if sensor[SN_ON] != 0.0:
@@ -285,7 +289,8 @@ def run_loop(kind, gains, mem, plant, x0, time_s, refs, exts, ext_every, armed, 
     the sensor model's error rows on the same grid (``flightlog.replay.sensors``; one unused row
     when ``sensor[SN_ON]`` is 0). ``events`` (length 2) receives the step index of liftoff and
     of touchdown (-1 if none). ``att_offset`` ((n, 3) or (1, 3), rad) is added to the attitude
-    the controller measures (the estimator correction, :func:`simulate`).
+    the controller measures (the estimator correction, :func:`simulate`); with six columns
+    ((n, 6)) its columns 3-5 (m, NED) are added to the position it measures.
     """
     x = x0.copy()
     meas = np.zeros(M_SIZE)
@@ -370,8 +375,9 @@ class PreparedRun:
     options : PlantOptions
     disturbances : DisturbanceSet
     sensors : SensorModel
-    att_offset : (n, 3) or (1, 3) array
-        Added to the attitude the controller measures, rad (:func:`simulate`).
+    att_offset : (n, 3), (n, 6) or (1, 3) array
+        Added to the attitude (rad) and, with six columns, the position (m, NED) the controller
+        measures (:func:`simulate`).
     """
 
     vehicle: VehicleParams
@@ -392,7 +398,8 @@ def prepare_run(vehicle: VehicleParams, reference: Reference, *, disturbances: D
                 sensors: SensorModel | None = None, rng: np.random.Generator | None = None,
                 plant_options: PlantOptions | None = None,
                 disturbance_rate_hz: float = DISTURBANCE_RATE_HZ,
-                attitude_offset_rad: np.ndarray | None = None) -> PreparedRun:
+                attitude_offset_rad: np.ndarray | None = None,
+                position_offset_m: np.ndarray | None = None) -> PreparedRun:
     """Draw the disturbances, then the sensor errors, from ``rng`` and pack the plant (see
     :func:`simulate` for the parameters)."""
     disturbances = disturbances or DisturbanceSet(())
@@ -403,7 +410,7 @@ def prepare_run(vehicle: VehicleParams, reference: Reference, *, disturbances: D
     sens_err = np.ascontiguousarray(sensors.sample_errors(times, rng))
     return PreparedRun(vehicle, reference, plant, ext, ext_every, sensors.packed(reference.dt_s), sens_err,
                        sensors.ring_depth(reference.dt_s), options, disturbances, sensors,
-                       _attitude_offset(attitude_offset_rad, len(reference.time_s)))
+                       _attitude_offset(attitude_offset_rad, len(reference.time_s), position_offset_m))
 
 
 def run_prepared(controller: Controller, prepared: PreparedRun, *, x0: np.ndarray, record_every: int = 1,
@@ -432,7 +439,8 @@ def simulate(controller: Controller, vehicle: VehicleParams, reference: Referenc
              rng: np.random.Generator | None = None, plant_options: PlantOptions | None = None,
              record_every: int = 1, disturbance_rate_hz: float = DISTURBANCE_RATE_HZ,
              memory0: np.ndarray | None = None, sensors: SensorModel | None = None,
-             attitude_offset_rad: np.ndarray | None = None) -> SimulationResult:
+             attitude_offset_rad: np.ndarray | None = None,
+             position_offset_m: np.ndarray | None = None) -> SimulationResult:
     """Run the closed loop in the compiled kernel.
 
     Parameters
@@ -466,21 +474,29 @@ def simulate(controller: Controller, vehicle: VehicleParams, reference: Referenc
         (rad): the estimator correction of a log replay (``flightlog.replay.estimator``); the
         plant and the records keep the vehicle's own attitude. None: the controller measures
         the state.
+    position_offset_m : (n, 3) array, optional
+        Added to the position (NED, m) the controller measures at each step: the navigation
+        estimate's correction of a log replay (``flightlog.replay.position_estimate``). The plant
+        and the records' state keep the vehicle's own position (the records' measurement has it).
     """
     prepared = prepare_run(vehicle, reference, disturbances=disturbances, sensors=sensors, rng=rng,
                            plant_options=plant_options, disturbance_rate_hz=disturbance_rate_hz,
-                           attitude_offset_rad=attitude_offset_rad)
+                           attitude_offset_rad=attitude_offset_rad, position_offset_m=position_offset_m)
     return run_prepared(controller, prepared, x0=x0, record_every=record_every, memory0=memory0)
 
 
-def _attitude_offset(offset: np.ndarray | None, n: int) -> np.ndarray:
-    """The loop's ``att_offset`` array: ``offset`` checked to (n, 3), or one zero row."""
+def _attitude_offset(offset: np.ndarray | None, n: int, position: np.ndarray | None = None) -> np.ndarray:
+    """The loop's ``att_offset`` array: ``offset`` checked to (n, 3), or one zero row; with a
+    ``position`` offset ((n, 3), m) the two side by side, (n, 6) (zero attitude offset if none)."""
+    for name, value in (("attitude_offset_rad", offset), ("position_offset_m", position)):
+        if value is not None and np.shape(value) != (n, 3):
+            raise ValueError(f"{name} must have shape ({n}, 3), got {np.shape(value)}")
+    if position is not None:
+        attitude = np.zeros((n, 3)) if offset is None else np.asarray(offset, dtype=np.float64)
+        return np.ascontiguousarray(np.column_stack([attitude, np.asarray(position, dtype=np.float64)]))
     if offset is None:
         return np.zeros((1, 3))
-    offset = np.ascontiguousarray(offset, dtype=np.float64)
-    if offset.shape != (n, 3):
-        raise ValueError(f"attitude_offset_rad must have shape ({n}, 3), got {offset.shape}")
-    return offset
+    return np.ascontiguousarray(offset, dtype=np.float64)
 
 
 def _result(rec, events, prepared: PreparedRun, controller, record_every):
@@ -502,7 +518,8 @@ def simulate_python(controller: Controller, vehicle: VehicleParams, reference: R
                     rng: np.random.Generator | None = None, plant_options: PlantOptions | None = None,
                     record_every: int = 1, disturbance_rate_hz: float = DISTURBANCE_RATE_HZ,
                     sensors: SensorModel | None = None,
-                    attitude_offset_rad: np.ndarray | None = None) -> SimulationResult:
+                    attitude_offset_rad: np.ndarray | None = None,
+                    position_offset_m: np.ndarray | None = None) -> SimulationResult:
     """The loop of :func:`simulate` with the controller stepped from Python (``controller.step``).
 
     For controllers written in Python (no compiled kernel); the loop body around the controller
@@ -512,7 +529,7 @@ def simulate_python(controller: Controller, vehicle: VehicleParams, reference: R
     """
     prepared = prepare_run(vehicle, reference, disturbances=disturbances, sensors=sensors, rng=rng,
                            plant_options=plant_options, disturbance_rate_hz=disturbance_rate_hz,
-                           attitude_offset_rad=attitude_offset_rad)
+                           attitude_offset_rad=attitude_offset_rad, position_offset_m=position_offset_m)
     return _run_python(controller, prepared, x0, record_every)
 
 

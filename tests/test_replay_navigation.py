@@ -1,5 +1,6 @@
-"""Full-mode replay of the position loop: the target offset's feed-forward (logs with DP* and TP*), with
-a known answer."""
+"""Full-mode replay of the position loop: the target offset's feed-forward (logs with DP* and TP*) and the
+navigation correction (the logged position less the integral of the logged velocity), each with a known
+answer."""
 
 from __future__ import annotations
 
@@ -7,8 +8,19 @@ from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
+import pytest
 
+from flightlog.replay.controllers.as_flown import AsFlown
+from flightlog.replay.controllers.base import MODE_POSITION, R_PD, blank_reference
 from flightlog.replay.log_reference import _feedforward, target_offset_rates
+from flightlog.replay.log_replay import replay_log
+from flightlog.replay.plant import S_PD, S_PN, PlantOptions, initial_state
+from flightlog.replay.position_estimate import position_correction
+from flightlog.replay.recorded import Channel
+from flightlog.replay.simulate import constant_reference, simulate
+from flightlog.replay.vehicle import preset
+
+from test_replay_identify import _mission
 
 
 def _surface_tracking_log():
@@ -44,3 +56,64 @@ def test_target_offset_rates_recover_a_known_surface_tracking_offset():
     assert "offset" in sources["feedforward_D"]
     older = SimpleNamespace(messages={"PSCD": log.messages["PSCD"].drop(columns=["DPD"])})
     assert target_offset_rates(older, "D") is None
+
+
+def test_position_correction_recovers_a_known_drift_between_position_and_velocity_integral():
+    """Logged position = integral of the logged velocity + c(t) with a known c: the correction returns
+    c - c(t0) (m), 0 at the grid's first sample."""
+    t = np.arange(0.0, 60.0, 0.1)
+    vel = np.column_stack([0.5 * np.cos(0.4 * t), 0.2 + 0.0 * t, -0.3 * np.sin(0.7 * t)])
+    c_true = np.column_stack([0.05 * t, -0.2 * np.sin(0.1 * t), 0.1 * (1.0 - np.cos(0.3 * t))])
+    grid = np.arange(10.0, 50.0, 0.0025)
+    exact = np.column_stack([1.25 * np.sin(0.4 * grid), 0.2 * grid, 0.3 / 0.7 * np.cos(0.7 * grid)])
+    c_grid = np.column_stack([np.interp(grid, t, c_true[:, i]) for i in range(3)])
+    corr = position_correction(exact + c_grid, Channel(t, vel, "XKF1.VN,VE,VD", "m/s"), grid)
+    expected = c_grid - c_grid[0]
+    assert np.all(corr.ned_m[0] == 0.0)
+    # trapezoids over the 10 Hz velocity interpolated on the grid: within 3 mm over 40 s
+    assert np.abs(corr.ned_m - expected).max() < 3e-3
+
+
+def test_a_position_offset_moves_the_vehicle_by_minus_the_offset():
+    """The controller measures position + offset: holding a target with a constant +0.8 m north,
+    -0.5 m down offset, the vehicle settles 0.8 m south of and 0.5 m below the target (its estimate
+    on the target), while the same run without an offset holds the target."""
+    vehicle = preset("generic-quad-x")
+    ctrl = AsFlown(vehicle)
+    ref = blank_reference(MODE_POSITION)
+    ref[R_PD] = -5.0
+    reference = constant_reference(30.0, ref)
+    x0 = initial_state((0.0, 0.0, -5.0), rotor_speed_rad_s=vehicle.hover_rotor_speed_rad_s)
+    offset = np.tile([0.8, 0.0, -0.5], (len(reference.time_s), 1))
+    kw = dict(x0=x0, plant_options=PlantOptions(ground=False), record_every=40)
+    moved = simulate(ctrl, vehicle, reference, position_offset_m=offset, **kw)
+    plain = simulate(ctrl, vehicle, reference, **kw)
+    late = moved.time_s > 25.0
+    assert moved.state[late, S_PN].mean() == pytest.approx(-0.8, abs=0.03)
+    assert moved.state[late, S_PD].mean() == pytest.approx(-4.5, abs=0.03)
+    assert np.abs(moved.sensed_state[late, S_PN]).max() < 0.03
+    assert np.abs(plain.state[late, S_PN]).max() < 0.03 and np.abs(plain.state[late, S_PD] + 5.0).max() < 0.03
+    with pytest.raises(ValueError):
+        simulate(ctrl, vehicle, reference, position_offset_m=offset[:10], **kw)
+
+
+@pytest.fixture(scope="module")
+def fast_log():
+    return _mission(50.0).log()
+
+
+def test_navigation_correction_is_zero_on_a_simulated_log(fast_log):
+    """Known truth, 50 Hz, full mode: the simulated log's position is the integral of its velocity,
+    so the navigation correction is ~0 (measured below 0.1 mm rms) and the self-replay's fidelity is
+    that of the replay without it (measured: unchanged to 1e-3); the document names the model."""
+    with_c = replay_log(fast_log, mode="full", controllers=["as_flown"], spreads=False, navigation=True)
+    without = replay_log(fast_log, mode="full", controllers=["as_flown"], spreads=False)
+    assert with_c.mode == "full" and with_c.positions and not without.positions
+    for corr in with_c.positions:
+        assert float(np.sqrt(np.mean(corr.ned_m ** 2))) < 1e-3
+    fid, plain = with_c.runs[0].fidelity, without.runs[0].fidelity
+    for axis in ("roll", "pitch", "yaw", "x", "y", "z"):
+        assert abs(fid[axis]["ratio"] - plain[axis]["ratio"]) < 0.005, (axis, fid[axis], plain[axis])
+    doc = with_c.to_dict()["estimator"]
+    assert doc["position"]["model"].startswith("navigation-correction model")
+    assert "position" not in without.to_dict()["estimator"]
