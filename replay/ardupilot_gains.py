@@ -63,7 +63,9 @@ class AsFlownGains:
     ``rat_flte_hz`` (error), ``rat_fltd_hz`` (derivative), 0 = off. ``input_tc_s`` is the input
     shaping time constant; ``rate_ff_enable`` ArduPilot's ATC_RATE_FF_ENAB (shaping and target
     rate feed-forward); ``yaw_rate_ff_always`` the 3.3 structure that feeds the yaw target's
-    rate forward whatever ATC_RATE_FF_ENAB says.
+    rate forward whatever ATC_RATE_FF_ENAB says. ``velocity_target_ff``: the position controller
+    feeds the derivative of its velocity target forward instead of the desired acceleration (up to
+    3.5: no PSC_VELXY_D; 3.3-3.5 then also have no velocity D term, ``velxy_d`` 0).
 
     Position (NED): ``posxy_p`` 1/s, velocity PID ``velxy_p`` 1/s, ``velxy_i`` 1/s^2,
     ``velxy_d`` -, ``velxy_imax_mps2``, filters Hz, ``accel_xy_mps2`` the limit of the position
@@ -95,6 +97,7 @@ class AsFlownGains:
     input_tc_s: float = 0.15
     rate_ff_enable: bool = True
     yaw_rate_ff_always: bool = False
+    velocity_target_ff: bool = False
     posxy_p: float = 1.0
     velxy_p: float = 2.0
     velxy_i: float = 1.0
@@ -310,6 +313,14 @@ def _position(r: _Reader, generation: str) -> None:
     r.scalar("velxy_p", ("PSC_VELXY_P", "VEL_XY_P", "LOITER_LAT_P"))
     r.scalar("velxy_i", ("PSC_VELXY_I", "VEL_XY_I", "LOITER_LAT_I"))
     r.scalar("velxy_d", ("PSC_VELXY_D", "LOITER_LAT_D"))
+    if generation != "4.x" and "PSC_VELXY_D" not in r.params:
+        # up to 3.5 (3.3-3.5: VEL_XY_P/I/IMAX/FILT_HZ) AC_PosControl feeds the derivative of the velocity
+        # target forward (rate_to_accel_xy), and 3.3-3.5's velocity controller is an AC_PI_2D (no D term)
+        r.values["velocity_target_ff"] = True
+        r.sources["velocity_target_ff"] = "structure before PSC_VELXY_D (3.6)"
+        if "velxy_d" not in r.sources:
+            r.values["velxy_d"] = 0.0
+            r.sources["velxy_d"] = "none before PSC_VELXY_D (the 3.3-3.5 velocity controller is PI)"
     r.scalar("velxy_ff", "PSC_VELXY_FF")
     r.scalar("velxy_imax_mps2", ("PSC_VELXY_IMAX", "VEL_XY_IMAX", "LOITER_LAT_IMAX"), cm)
     if generation == "4.x":

@@ -1,6 +1,6 @@
-"""Full-mode replay of the position loop: the target offset's feed-forward (logs with DP* and TP*) and the
-navigation correction (the logged position less the integral of the logged velocity), each with a known
-answer."""
+"""Full-mode replay of the position loop: the target offset's feed-forward (logs with DP* and TP*), the
+3.3-3.5 velocity controller (PI, the velocity target's derivative fed forward) and the navigation
+correction (the logged position less the integral of the logged velocity), each with a known answer."""
 
 from __future__ import annotations
 
@@ -10,11 +10,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from flightlog.replay.controllers.as_flown import AsFlown
-from flightlog.replay.controllers.base import MODE_POSITION, R_PD, blank_reference
+from flightlog.replay.ardupilot_gains import as_flown_gains
+from flightlog.replay.controllers.as_flown import AsFlown, as_flown_step
+from flightlog.replay.controllers.base import (
+    M_SIZE, MODE_POSITION, O_AN_T, O_SIZE, R_AN, R_PD, R_PN, R_VN, blank_reference,
+)
 from flightlog.replay.log_reference import _feedforward, target_offset_rates
 from flightlog.replay.log_replay import replay_log
-from flightlog.replay.plant import S_PD, S_PN, PlantOptions, initial_state
+from flightlog.replay.plant import S_PD, S_PN, S_VN, PlantOptions, initial_state
 from flightlog.replay.position_estimate import position_correction
 from flightlog.replay.recorded import Channel
 from flightlog.replay.simulate import constant_reference, simulate
@@ -56,6 +59,33 @@ def test_target_offset_rates_recover_a_known_surface_tracking_offset():
     assert "offset" in sources["feedforward_D"]
     older = SimpleNamespace(messages={"PSCD": log.messages["PSCD"].drop(columns=["DPD"])})
     assert target_offset_rates(older, "D") is None
+
+
+def test_3_3_to_3_5_velocity_controller_is_pi_with_the_velocity_targets_derivative_fed_forward():
+    """3.3-3.5 (VEL_XY_* parameters, no PSC_VELXY_D): AC_PosControl's velocity controller is an
+    AC_PI_2D and its acceleration feed-forward is the derivative of the velocity target
+    (``rate_to_accel_xy``); 3.6 (PSC_VELXY_D) and 4.x read their D and feed the desired
+    acceleration forward. Known answer: the vehicle exactly on a reference accelerating at
+    0.8 m/s^2 north whose logged acceleration feed-forward is 0 -- the 3.3 structure asks for
+    0.8 m/s^2 (the velocity target's slope), the 4.x structure for the logged 0."""
+    g33 = as_flown_gains({"RATE_RLL_P": 0.13, "VEL_XY_P": 1.4, "VEL_XY_I": 0.5, "VEL_XY_IMAX": 1000.0})
+    assert g33.velxy_d == 0.0 and g33.velocity_target_ff and g33.velxy_p == pytest.approx(1.4)
+    g36 = as_flown_gains({"ATC_RAT_RLL_P": 0.13, "PSC_VELXY_P": 2.0, "PSC_VELXY_D": 0.5})
+    assert g36.velxy_d == 0.5 and not g36.velocity_target_ff
+    assert not as_flown_gains({"ATC_RAT_RLL_FLTD": 20.0}).velocity_target_ff
+    vehicle = preset("generic-quad-x")
+    dt, accel = 0.0025, 0.8
+    for gains, expected in ((g33, accel), (as_flown_gains({"ATC_RAT_RLL_FLTD": 20.0}), 0.0)):
+        ctrl = AsFlown(vehicle, gains)
+        packed, mem, out = ctrl.packed_gains(), np.zeros_like(ctrl._mem), np.zeros(O_SIZE)
+        for k in range(400):
+            t = k * dt
+            ref = blank_reference(MODE_POSITION)
+            ref[R_PN], ref[R_VN], ref[R_AN], ref[R_PD] = 0.5 * accel * t * t, accel * t, 0.0, -5.0
+            meas = np.zeros(M_SIZE)
+            meas[S_PN], meas[S_VN], meas[S_PD] = ref[R_PN], ref[R_VN], -5.0
+            as_flown_step(packed, mem, meas, ref, dt, out)
+        assert out[O_AN_T] == pytest.approx(expected, abs=1e-6)
 
 
 def test_position_correction_recovers_a_known_drift_between_position_and_velocity_integral():

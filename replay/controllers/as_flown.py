@@ -31,7 +31,10 @@ The configuration comes from the log's PARM per firmware generation
 * **Horizontal position.** ``sqrt_controller`` on the position error (PSC_POSXY_P, limited by
   the loiter/waypoint acceleration) plus the velocity feed-forward -> velocity PID
   (PSC_VELXY_*) plus the acceleration feed-forward -> acceleration limited by the lean limit ->
-  lean angles ``pitch = atan(-a_fwd / g)``, ``roll = atan(a_right cos(pitch) / g)``.
+  lean angles ``pitch = atan(-a_fwd / g)``, ``roll = atan(a_right cos(pitch) / g)``. Up to 3.5
+  (``AsFlownGains.velocity_target_ff``) the acceleration feed-forward is the derivative of the
+  velocity target itself (position correction included; ``rate_to_accel_xy``), and 3.3-3.5's
+  velocity controller is a PI (no PSC_VELXY_D).
 * **Vertical.** ``sqrt_controller`` on the height error (PSC_POSZ_P) plus the climb
   feed-forward, limited to the climb speeds -> velocity PID (PSC_VELZ_*) plus the acceleration
   feed-forward -> acceleration PID on cm/s^2 (PSC_ACCZ_*), x 0.001, plus MOT_THST_HOVER ->
@@ -75,8 +78,8 @@ from flightlog.replay.vehicle import GRAVITY_MPS2, VehicleParams
 (G_INPUT_TC, G_FF_ENABLE, G_POSXY_P, G_VELXY_P, G_VELXY_I, G_VELXY_D, G_VELXY_FF, G_VELXY_IMAX,
  G_VELXY_FLTE, G_VELXY_FLTD, G_ACCEL_XY, G_POSZ_P, G_VELZ_P, G_VELZ_I, G_VELZ_D, G_VELZ_IMAX, G_ACCZ_P,
  G_ACCZ_I, G_ACCZ_D, G_ACCZ_IMAX, G_ACCZ_FLTE, G_ACCZ_FLTD, G_ACCEL_Z, G_THR_HOVER, G_ANGLE_MAX, G_SPEED_UP,
- G_SPEED_DN, G_ANGLE_BOOST, G_TFULL, G_GRAVITY, G_GYRO_FILT, G_YAW_FF_ALWAYS) = range(39, 71)
-G_SIZE = 71
+ G_SPEED_DN, G_ANGLE_BOOST, G_TFULL, G_GRAVITY, G_GYRO_FILT, G_YAW_FF_ALWAYS, G_VT_FF) = range(39, 72)
+G_SIZE = 72
 
 #: vertical acceleration limit of the height controller's square-root section, m/s^2
 ACCEL_Z_MPS2 = 2.5
@@ -92,6 +95,7 @@ _MEM_TARGET_RATE = _MEM_TARGET + 2  # its Euler rates roll, pitch (rad/s)
 _MEM_SATURATED = _MEM_TARGET_RATE + 2  # last output saturated, per axis (0/1)
 _MEM_GYRO = _MEM_SATURATED + 3  # gyro low-pass delay elements (2 per axis)
 _MEM_INIT = _MEM_GYRO + 6
+_MEM_VT_PREV = _MEM_INIT + 1  # last step's horizontal velocity target N, E (3.3-3.5 feed-forward)
 
 
 @njit(cache=True, inline="always")
@@ -149,12 +153,18 @@ def as_flown_step(g, mem, meas, ref, dt, out):
         k = corr / dist if dist > 1e-9 else g[G_POSXY_P]
         vt_n = k * err_n + ref[R_VN]
         vt_e = k * err_e + ref[R_VN + 1]
+        ff_n = g[G_VELXY_FF] * vt_n + ref[R_AN]
+        ff_e = g[G_VELXY_FF] * vt_e + ref[R_AN + 1]
+        if g[G_VT_FF] > 0.5:  # 3.3-3.5: the velocity target's own derivative is fed forward
+            if not first:
+                ff_n = (vt_n - mem[_MEM_VT_PREV]) / dt
+                ff_e = (vt_e - mem[_MEM_VT_PREV + 1]) / dt
+            mem[_MEM_VT_PREV] = vt_n
+            mem[_MEM_VT_PREV + 1] = vt_e
         a_n = (pid_step(mem, _MEM_VELXY, vt_n - meas[S_VN], g[G_VELXY_P], g[G_VELXY_I], g[G_VELXY_D],
-                        g[G_VELXY_IMAX], g[G_VELXY_FLTE], g[G_VELXY_FLTD], 1.0, dt, first)
-               + g[G_VELXY_FF] * vt_n + ref[R_AN])
+                        g[G_VELXY_IMAX], g[G_VELXY_FLTE], g[G_VELXY_FLTD], 1.0, dt, first) + ff_n)
         a_e = (pid_step(mem, _MEM_VELXY + PID_SLOTS, vt_e - meas[S_VN + 1], g[G_VELXY_P], g[G_VELXY_I],
-                        g[G_VELXY_D], g[G_VELXY_IMAX], g[G_VELXY_FLTE], g[G_VELXY_FLTD], 1.0, dt, first)
-               + g[G_VELXY_FF] * vt_e + ref[R_AN + 1])
+                        g[G_VELXY_D], g[G_VELXY_IMAX], g[G_VELXY_FLTE], g[G_VELXY_FLTD], 1.0, dt, first) + ff_e)
         acc_lim = grav * math.tan(g[G_ANGLE_MAX])
         mag = math.sqrt(a_n * a_n + a_e * a_e)
         if mag > acc_lim:
@@ -279,7 +289,7 @@ class AsFlown(CompiledController):
             G_ACCEL_Z: ACCEL_Z_MPS2, G_THR_HOVER: k.thr_hover, G_ANGLE_MAX: k.angle_max_rad,
             G_SPEED_UP: k.speed_up_mps, G_SPEED_DN: k.speed_dn_mps, G_ANGLE_BOOST: float(k.angle_boost),
             G_TFULL: v.max_thrust_n, G_GRAVITY: GRAVITY_MPS2, G_GYRO_FILT: k.gyro_filter_hz,
-            G_YAW_FF_ALWAYS: float(k.yaw_rate_ff_always),
+            G_YAW_FF_ALWAYS: float(k.yaw_rate_ff_always), G_VT_FF: float(k.velocity_target_ff),
         }
         for index, value in scalars.items():
             g[index] = value
