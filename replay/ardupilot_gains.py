@@ -63,7 +63,13 @@ class AsFlownGains:
     ``rat_flte_hz`` (error), ``rat_fltd_hz`` (derivative), 0 = off. ``input_tc_s`` is the input
     shaping time constant; ``rate_ff_enable`` ArduPilot's ATC_RATE_FF_ENAB (shaping and target
     rate feed-forward); ``yaw_rate_ff_always`` the 3.3 structure that feeds the yaw target's
-    rate forward whatever ATC_RATE_FF_ENAB says.
+    rate forward whatever ATC_RATE_FF_ENAB says; ``position_lean_shaping`` whether the
+    position controller's lean angles go through input shaping and feed their rates forward
+    (with ATC_RATE_FF_ENAB; 3.3's position modes call ``angle_ef_roll_pitch_rate_ef_yaw``, which
+    neither shapes nor feeds roll and pitch forward); ``error_precession`` the 3.x term that
+    rotates the roll and pitch errors with the body's yaw rate (rate target x += error y x gyro z,
+    y -= error x x gyro z: 3.3 ``update_rate_bf_targets``, 3.4-3.6 ``attitude_controller_run_quat``;
+    later firmware rotates the target's feed-forward into the body frame instead).
 
     Position (NED): ``posxy_p`` 1/s, velocity PID ``velxy_p`` 1/s, ``velxy_i`` 1/s^2,
     ``velxy_d`` -, ``velxy_imax_mps2``, filters Hz, ``accel_xy_mps2`` the limit of the position
@@ -95,6 +101,8 @@ class AsFlownGains:
     input_tc_s: float = 0.15
     rate_ff_enable: bool = True
     yaw_rate_ff_always: bool = False
+    position_lean_shaping: bool = True
+    error_precession: bool = False
     posxy_p: float = 1.0
     velxy_p: float = 2.0
     velxy_i: float = 1.0
@@ -233,12 +241,18 @@ def as_flown_gains(params: Mapping[str, float], version: tuple[int, int] | None 
     base = AsFlownGains(generation=generation)
     r = _Reader(params)
     r.values = {f.name: getattr(base, f.name) for f in fields(base) if f.name not in ("sources", "generation")}
+    if generation != "4.x":
+        r.values["error_precession"] = True
+        r.sources["error_precession"] = "3.x: roll/pitch errors rotated by the gyro's yaw rate"
     rad = math.radians
     if generation == "3.3":
         unit = CDEG_PER_RAD / OUTPUT_SPAN_3_3
         r.values["output_scale"] = OUTPUT_SPAN_3_3
         r.values["yaw_rate_ff_always"] = True
         r.sources["yaw_rate_ff_always"] = "3.3 adds the yaw rate feed-forward with ATC_RATE_FF_ENAB off"
+        r.values["position_lean_shaping"] = False
+        r.sources["position_lean_shaping"] = ("3.3 position modes (angle_ef_roll_pitch_rate_ef_yaw): lean angles "
+                                              "unshaped, no roll/pitch feed-forward")
         r.sources["output_scale"] = "3.3 rate outputs span +-4500"
         r.axes("ang_p", "STB_{}_P")
         r.axes("rat_p", "RATE_{}_P", unit)

@@ -11,7 +11,8 @@ start.
 
 Reference channels: the attitude targets (ATT DesRoll/DesPitch/DesYaw, after ArduPilot's input
 shaping) with their Euler rates (the smoothed derivative) as the feed-forward (the yaw target's
-discontinuities -- EKF yaw resets, the 3.x overshoot limit -- left out: :func:`yaw_target_steps`); the logged motor
+discontinuities -- EKF yaw resets, the 3.x overshoot limit -- left out: :func:`yaw_target_steps`;
+no roll/pitch rate where 3.3 feeds none forward: :func:`lean_feedforward_off`); the logged motor
 throttle, ``THROTTLE_CUT`` where a 3.x pilot's throttle is at zero in STABILIZE / ACRO (:func:`throttle_cut`); in full mode the position targets (PSCN/E/D TP*, PSC, NTUN, CTUN DAlt) with DV*/DA*
 as velocity and acceleration feed-forward where logged, else the derivatives of the smoothed
 target.
@@ -28,8 +29,10 @@ from scipy.ndimage import gaussian_filter1d
 
 from flightlog.errors import MissingMessageError, UsageError
 from flightlog.evaluation.phases import Flight
+from flightlog.ardupilot import NAVIGATION_MODES
 from flightlog.evaluation.signals import SignalPair, mode_mask, signal_pairs, wrap_deg
 from flightlog.log import FlightLog
+from flightlog.replay.ardupilot_gains import generation_of
 from flightlog.replay.controllers.base import (
     MODE_ATTITUDE, MODE_POSITION, R_AN, R_MODE, R_PITCH, R_PN, R_ROLL, R_ROLL_RATE, R_SIZE, R_THROTTLE, R_VN,
     R_YAW, THROTTLE_CUT,
@@ -316,6 +319,31 @@ def throttle_cut(log: FlightLog, t_grid: np.ndarray) -> np.ndarray:
     return zero & mode_mask(log, t_grid, THROTTLE_CUT_MODES)
 
 
+#: copter modes whose lean angles come from the position controller (AUTO, GUIDED, LOITER, RTL,
+#: CIRCLE, LAND, BRAKE, and POSHOLD's mix of pilot and brake): 3.3 and earlier fly them through
+#: ``angle_ef_roll_pitch_rate_ef_yaw`` (or ``angle_ef_roll_pitch_yaw`` with an automatic heading)
+LEAN_TARGET_MODES = NAVIGATION_MODES | frozenset({16})
+
+
+def lean_feedforward_off(log: FlightLog, t_grid: np.ndarray) -> np.ndarray:
+    """Where a 3.3 (or earlier) log flies a mode that feeds no roll or pitch rate forward
+    (:data:`LEAN_TARGET_MODES`). There 3.3 calls ``angle_ef_roll_pitch_rate_ef_yaw``: the roll and
+    pitch targets are the lean angles themselves (no input shaping) and only the earth-frame yaw
+    rate is fed forward, whatever ATC_RATE_FF_ENAB says; the shaped targets and their rates
+    (``angle_ef_roll_pitch_rate_ef_yaw_smooth``) are STABILIZE's, ALT_HOLD's and DRIFT's, and
+    ACRO / SPORT feed the pilot's rates forward. 3.4 and later shape every mode's lean angles
+    (``input_euler_angle_roll_pitch_euler_rate_yaw``): nothing is marked."""
+    off = np.zeros(len(t_grid), dtype=bool)
+    if log.vehicle not in ("copter", "unknown"):
+        return off
+    fw = log.firmware
+    version = (fw.major, fw.minor) if fw is not None and getattr(fw, "major", None) is not None \
+        and getattr(fw, "minor", None) is not None else None
+    if generation_of(log.params or {}, version) != "3.3":
+        return off
+    return mode_mask(log, t_grid, LEAN_TARGET_MODES)
+
+
 def pilot_yaw_rate_deg_s(params) -> float:
     """The largest yaw rate the pilot's stick commands, deg/s: PILOT_Y_RATE (4.x), else
     ACRO_YAW_P x 45 deg/s (3.x: STABILIZE / ALT_HOLD scale the stick's 4500 cdeg by ACRO_YAW_P),
@@ -398,6 +426,11 @@ def window_reference(log: FlightLog, plan: ReplayPlan, window: ReplayWindow, rec
     t_grid = start + np.arange(int(math.floor((end - start) / dt_s)) + 1) * dt_s
     values = np.zeros((len(t_grid), R_SIZE))
     euler0 = _attitude_channels(values, plan.pairs, t_grid, dt_s, sources, notes, log.params)
+    no_ff = lean_feedforward_off(log, t_grid)
+    if no_ff.any():
+        values[no_ff, R_ROLL_RATE:R_ROLL_RATE + 2] = 0.0
+        sources["lean_feedforward"] = ("none in 3.3 position-controller modes (angle_ef_roll_pitch_rate_ef_yaw) "
+                                       f"for {no_ff.mean() * 100:.0f} % of the window")
     if rec.throttle is not None:
         values[:, R_THROTTLE] = np.clip(rec.throttle.at(t_grid), 0.0, 1.0)
         sources["throttle"] = rec.throttle.source

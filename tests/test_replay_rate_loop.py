@@ -236,3 +236,91 @@ def test_reconstruction_takes_no_torque_from_outputs_the_motors_did_not_get():
     outside = logged.time_s < 0.9
     assert logged.angular_accel_rad_s2[outside] == pytest.approx(full.angular_accel_rad_s2[outside], abs=1e-9)
     assert abs(full.angular_accel_rad_s2[inside, 0].mean()) > 10.0  # the outputs' torque, cancelled
+
+
+# ----------------------------------------------------------------------------- 3.x angle controller structure
+
+def _step_targets(params, meas_euler, ref_euler, gyro_body=(0.0, 0.0, 0.0), ref_rates=(0.0, 0.0, 0.0),
+                  mode=MODE_ATTITUDE):
+    """One step's (desired roll, pitch; body rate targets) with the gyro at ``gyro_body`` (rad/s,
+    the vehicle level so the Euler rates are the body rates)."""
+    from flightlog.replay.controllers.base import O_ROLL_D, R_ROLL_RATE
+    from flightlog.replay.plant import S_ROLL_RATE
+
+    ctrl = AsFlown(VEHICLE, as_flown_gains({**params, "INS_GYRO_FILTER": 0.0}))
+    meas = np.zeros(M_SIZE)
+    meas[S_ROLL:S_ROLL + 3] = meas_euler
+    meas[S_ROLL_RATE:S_ROLL_RATE + 3] = gyro_body
+    ref = np.zeros(R_SIZE)
+    ref[R_MODE] = mode
+    ref[R_ROLL], ref[R_PITCH], ref[R_YAW], ref[R_THROTTLE] = (*ref_euler, 0.4)
+    ref[R_ROLL_RATE:R_ROLL_RATE + 3] = ref_rates
+    out = ctrl.step(0.0025, meas, ref).values
+    return out[O_ROLL_D:O_ROLL_D + 2], out[O_RATE_P_D:O_RATE_P_D + 3]
+
+
+def test_3x_roll_and_pitch_errors_rotate_with_the_gyro_yaw_rate_and_4x_do_not():
+    """3.3 ``update_rate_bf_targets`` / 3.4-3.6 ``attitude_controller_run_quat``: rate target
+    x += error_y * gyro_z, y -= error_x * gyro_z (level vehicle: body errors are the Euler errors)."""
+    er, ep, r = math.radians(2.0), math.radians(-3.0), math.radians(90.0)
+    _, rates = _step_targets(PARAMS_3_3, (0.0, 0.0, 0.3), (er, ep, 0.3), gyro_body=(0.0, 0.0, r))
+    assert rates[:2] == pytest.approx((9.0 * er + ep * r, 9.0 * ep - er * r), rel=1e-9)
+    _, rates34 = _step_targets(PARAMS_3_4, (0.0, 0.0, 0.3), (er, ep, 0.3), gyro_body=(0.0, 0.0, r))
+    assert rates34[:2] == pytest.approx((9.0 * er + ep * r, 9.0 * ep - er * r), rel=1e-9)
+    params4 = {"ATC_RAT_RLL_FLTT": 20.0, "ATC_ANG_RLL_P": 9.0, "ATC_ANG_PIT_P": 9.0, "ATC_RATE_FF_ENAB": 0,
+               "ATC_ACCEL_R_MAX": 0, "ATC_ACCEL_P_MAX": 0, "ATC_ACCEL_Y_MAX": 0}
+    assert not as_flown_gains(params4).error_precession
+    _, rates4 = _step_targets(params4, (0.0, 0.0, 0.3), (er, ep, 0.3), gyro_body=(0.0, 0.0, r))
+    assert rates4[:2] == pytest.approx((9.0 * er, 9.0 * ep), rel=1e-9)
+
+
+def test_a_logged_attitude_target_beyond_angle_max_is_not_clamped():
+    """In ACRO (3.3 ``rate_bf_roll_pitch_yaw``) the logged target leaves ANGLE_MAX; replaying the
+    logged target, the controller must not pull it back (its own lean angles, full mode, stay limited)."""
+    params = {**PARAMS_3_3, "ANGLE_MAX": 3500.0}
+    target, rates = _step_targets(params, (math.radians(40.9), 0.0, 0.3), (math.radians(43.2), 0.0, 0.3))
+    assert math.degrees(target[0]) == pytest.approx(43.2)
+    assert rates[0] == pytest.approx(9.0 * math.radians(43.2 - 40.9), rel=1e-9)  # not 9 x (35 - 40.9)
+
+
+def test_3_3_position_modes_neither_shape_nor_feed_the_lean_angles_forward():
+    """3.3 LOITER / AUTO call ``angle_ef_roll_pitch_rate_ef_yaw``: the lean angles are the target and
+    only the yaw rate is fed forward, with ATC_RATE_FF_ENAB on; 3.4 shapes them."""
+    import dataclasses
+
+    from flightlog.replay.controllers.base import MODE_POSITION, O_PITCH_D, R_PN
+
+    params = {**PARAMS_3_3, "ATC_RATE_FF_ENAB": 1, "ATC_ACCEL_R_MAX": 72000, "ATC_ACCEL_P_MAX": 72000}
+    gains = as_flown_gains(params)
+    assert gains.rate_ff_enable and not gains.position_lean_shaping
+    assert as_flown_gains({**PARAMS_3_4, "ATC_RATE_FF_ENAB": 1}).position_lean_shaping
+    ctrl = AsFlown(VEHICLE, gains)
+    meas = np.zeros(M_SIZE)
+    ref = np.zeros(R_SIZE)
+    ref[R_MODE] = MODE_POSITION
+    ref[R_PN] = 5.0  # 5 m north of the vehicle, heading north: pitch forward
+    out = ctrl.step(0.0025, meas, ref).values
+    # the position controller's lean angle is the target at once; shaped, it starts from the
+    # vehicle's attitude (level) and moves by at most ATC_ACCEL_P_MAX x dt^2 in the first step
+    assert out[O_PITCH_D] < math.radians(-1.0)
+    shaped = AsFlown(VEHICLE, dataclasses.replace(gains, position_lean_shaping=True)).step(0.0025, meas, ref).values
+    assert abs(shaped[O_PITCH_D]) <= math.radians(720.0) * 0.0025 ** 2 * 1.001
+
+
+def test_lean_feedforward_is_off_in_3_3_position_modes_only():
+    from types import SimpleNamespace
+
+    from flightlog.log import ModeChange
+    from flightlog.replay.log_reference import lean_feedforward_off
+
+    modes = (ModeChange(0.0, 0, "STABILIZE"), ModeChange(5.0, 5, "LOITER"), ModeChange(8.0, 1, "ACRO"),
+             ModeChange(9.0, 16, "POSHOLD"))
+    t = np.arange(1.0, 10.0, 0.01)
+    log33 = SimpleNamespace(messages={}, modes=modes, vehicle="copter", params=PARAMS_3_3,
+                            firmware=SimpleNamespace(major=3, minor=3))
+    off = lean_feedforward_off(log33, t)
+    assert off[(t >= 5.0) & (t < 8.0)].all() and off[t >= 9.0].all()
+    assert not off[t < 5.0].any() and not off[(t >= 8.0) & (t < 9.0)].any()  # STABILIZE, ACRO keep theirs
+    log34 = SimpleNamespace(messages={}, modes=modes, vehicle="copter", params=PARAMS_3_4,
+                            firmware=SimpleNamespace(major=3, minor=4))
+    assert not lean_feedforward_off(log34, t).any()  # 3.4 shapes every mode's lean angles

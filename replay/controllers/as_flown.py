@@ -12,10 +12,15 @@ The configuration comes from the log's PARM per firmware generation
   square-root approach with time constant ATC_INPUT_TC (3.4-3.6: ``1 / (2 + RC_FEEL_RP/10)``),
   deceleration ATC_ACCEL_*_MAX, and its rate changing by at most ATC_ACCEL_*_MAX per second;
   the target's rate is the feed-forward. Without feed-forward the target jumps to the desired
-  attitude and no rate is fed forward.
+  attitude and no rate is fed forward; so does 3.3 whatever ATC_RATE_FF_ENAB says
+  (``position_lean_shaping`` off: its position modes call ``angle_ef_roll_pitch_rate_ef_yaw``).
+  Only these computed lean angles are limited to the lean limit; a logged target is replayed as
+  logged (ACRO's leaves ANGLE_MAX). In ``MODE_ATTITUDE`` on a 3.3 log the reference carries no
+  roll/pitch rate in those modes either (``flightlog.replay.log_reference.lean_feedforward_off``).
 * **Angle controller.** Body-frame angle error -> ``sqrt_controller(error, ATC_ANG_*_P,
   accel/2)`` (plain P when the acceleration limit is off) plus the target's body rates,
-  limited by ATC_RATE_*_MAX. 3.3 feeds the yaw target's rate forward even with
+  limited by ATC_RATE_*_MAX; on 3.x the roll and pitch errors are rotated with the body
+  (``error_precession``: x += error_y * gyro_z, y -= error_x * gyro_z). 3.3 feeds the yaw target's rate forward even with
   ATC_RATE_FF_ENAB off (its ``angle_ef_roll_pitch_rate_ef_yaw`` adds the pilot's earth-frame
   yaw rate, converted to body rates at the target attitude; only roll and pitch lose theirs);
   3.4 and later feed nothing forward with it off.
@@ -75,8 +80,8 @@ from flightlog.replay.vehicle import GRAVITY_MPS2, VehicleParams
 (G_INPUT_TC, G_FF_ENABLE, G_POSXY_P, G_VELXY_P, G_VELXY_I, G_VELXY_D, G_VELXY_FF, G_VELXY_IMAX,
  G_VELXY_FLTE, G_VELXY_FLTD, G_ACCEL_XY, G_POSZ_P, G_VELZ_P, G_VELZ_I, G_VELZ_D, G_VELZ_IMAX, G_ACCZ_P,
  G_ACCZ_I, G_ACCZ_D, G_ACCZ_IMAX, G_ACCZ_FLTE, G_ACCZ_FLTD, G_ACCEL_Z, G_THR_HOVER, G_ANGLE_MAX, G_SPEED_UP,
- G_SPEED_DN, G_ANGLE_BOOST, G_TFULL, G_GRAVITY, G_GYRO_FILT, G_YAW_FF_ALWAYS) = range(39, 71)
-G_SIZE = 71
+ G_SPEED_DN, G_ANGLE_BOOST, G_TFULL, G_GRAVITY, G_GYRO_FILT, G_YAW_FF_ALWAYS, G_POS_SHAPING, G_PRECESSION) = range(39, 73)
+G_SIZE = 73
 
 #: vertical acceleration limit of the height controller's square-root section, m/s^2
 ACCEL_Z_MPS2 = 2.5
@@ -171,7 +176,7 @@ def as_flown_step(g, mem, meas, ref, dt, out):
         if first:
             mem[_MEM_TARGET] = phi
             mem[_MEM_TARGET + 1] = theta
-        if ff_on:
+        if ff_on and g[G_POS_SHAPING] > 0.5:
             for axis in range(2):
                 desired = roll_d if axis == 0 else pitch_d
                 rate = shape_angle(wrap_pi(desired - mem[_MEM_TARGET + axis]), g[G_INPUT_TC],
@@ -194,8 +199,9 @@ def as_flown_step(g, mem, meas, ref, dt, out):
         pitch_rate_t = ref[R_PITCH_RATE] if ff_on else 0.0
         out[O_VN_T] = ref[R_VN]
         out[O_VE_T] = ref[R_VN + 1]
-    roll_t = clamp(roll_t, -g[G_ANGLE_MAX], g[G_ANGLE_MAX])
-    pitch_t = clamp(pitch_t, -g[G_ANGLE_MAX], g[G_ANGLE_MAX])
+    if mode == MODE_POSITION:  # a logged target is already within the limit its mode has (none in ACRO)
+        roll_t = clamp(roll_t, -g[G_ANGLE_MAX], g[G_ANGLE_MAX])
+        pitch_t = clamp(pitch_t, -g[G_ANGLE_MAX], g[G_ANGLE_MAX])
     # ------------------------------------------------------------- angle -> rate -> output
     e_roll = wrap_pi(roll_t - phi)
     e_pitch = wrap_pi(pitch_t - theta)
@@ -204,9 +210,23 @@ def as_flown_step(g, mem, meas, ref, dt, out):
     dth = meas[S_ROLL_RATE + 1]
     dpsi = meas[S_ROLL_RATE + 2]
     relaxed = mode == MODE_ATTITUDE and ref[R_THROTTLE] < 0.0  # THROTTLE_CUT
+    err_x = _body_from_euler(phi, theta, e_roll, e_pitch, e_yaw, 0)
+    err_y = _body_from_euler(phi, theta, e_roll, e_pitch, e_yaw, 1)
+    err_z = _body_from_euler(phi, theta, e_roll, e_pitch, e_yaw, 2)
+    gyro_x = lowpass2_step(mem, _MEM_GYRO, _body_from_euler(phi, theta, dphi, dth, dpsi, 0), g[G_GYRO_FILT], dt, first)
+    gyro_y = lowpass2_step(mem, _MEM_GYRO + 2, _body_from_euler(phi, theta, dphi, dth, dpsi, 1), g[G_GYRO_FILT], dt,
+                           first)
+    gyro_z = lowpass2_step(mem, _MEM_GYRO + 4, _body_from_euler(phi, theta, dphi, dth, dpsi, 2), g[G_GYRO_FILT], dt,
+                           first)
     for axis in range(3):
-        err_b = _body_from_euler(phi, theta, e_roll, e_pitch, e_yaw, axis)
+        err_b = err_x if axis == 0 else (err_y if axis == 1 else err_z)
+        gyro = gyro_x if axis == 0 else (gyro_y if axis == 1 else gyro_z)
         target = sqrt_controller(err_b, g[G_ANG_P + axis], g[G_ACC_CTRL + axis], dt)
+        if g[G_PRECESSION] > 0.5:  # 3.x: the roll and pitch errors rotate with the body, not the target frame
+            if axis == 0:
+                target += err_y * gyro_z
+            elif axis == 1:
+                target -= err_x * gyro_z
         if ff_on:
             target += _body_from_euler(roll_t, pitch_t, roll_rate_t, pitch_rate_t, yaw_rate_t, axis)
         elif yaw_ff:
@@ -214,8 +234,6 @@ def as_flown_step(g, mem, meas, ref, dt, out):
         lim = g[G_RATE_MAX + axis]
         if lim > 0.0:
             target = clamp(target, -lim, lim)
-        gyro = lowpass2_step(mem, _MEM_GYRO + 2 * axis, _body_from_euler(phi, theta, dphi, dth, dpsi, axis),
-                             g[G_GYRO_FILT], dt, first)
         if relaxed:  # throttle at zero: rate loop relaxed onto the gyro, integrators reset, no torque
             at = _MEM_RATE + axis * PID_SLOTS
             mem[at + PID_ERROR] = 0.0
@@ -279,7 +297,8 @@ class AsFlown(CompiledController):
             G_ACCEL_Z: ACCEL_Z_MPS2, G_THR_HOVER: k.thr_hover, G_ANGLE_MAX: k.angle_max_rad,
             G_SPEED_UP: k.speed_up_mps, G_SPEED_DN: k.speed_dn_mps, G_ANGLE_BOOST: float(k.angle_boost),
             G_TFULL: v.max_thrust_n, G_GRAVITY: GRAVITY_MPS2, G_GYRO_FILT: k.gyro_filter_hz,
-            G_YAW_FF_ALWAYS: float(k.yaw_rate_ff_always),
+            G_YAW_FF_ALWAYS: float(k.yaw_rate_ff_always), G_POS_SHAPING: float(k.position_lean_shaping),
+            G_PRECESSION: float(k.error_precession),
         }
         for index, value in scalars.items():
             g[index] = value
