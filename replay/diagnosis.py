@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -37,42 +36,18 @@ import numpy as np
 from flightlog.replay import log_replay
 from flightlog.replay.controllers.as_flown import AsFlown, as_flown_step
 from flightlog.replay.controllers.base import (
-    M_ACC, M_SIZE, O_OUT_ROLL, O_PITCH_D, O_RATE_P_D, O_ROLL_D, O_SIZE, O_TAU_X, O_THROTTLE, O_THRUST, R_THROTTLE,
+    M_ACC, O_OUT_ROLL, O_PITCH_D, O_RATE_P_D, O_ROLL_D, O_SIZE, O_TAU_X, O_THROTTLE, O_THRUST, R_THROTTLE,
     ControlOutput, torque_per_unit_output,
 )
 from flightlog.replay.disturbances import DisturbanceSet
 from flightlog.replay.frames import logs_plant_rates
 from flightlog.replay.identify import AXES
 from flightlog.replay.mixer import mix
-from flightlog.replay.plant import S_PN, S_ROLL, S_ROLL_RATE, S_VN, S_W0, PlantOptions, pack_plant
+from flightlog.replay.plant import S_PN, S_ROLL, S_VN, S_W0, PlantOptions, pack_plant
 from flightlog.replay.recorded import Channel, RecordedSignals
-from flightlog.replay.reconstruct import euler_rates
+from flightlog.replay.resolution import axis_check, kinematic_consistency, recorded_measurements
 from flightlog.replay.simulate import Reference, simulate
 from flightlog.replay.vehicle import MAX_MOTORS, VehicleParams
-
-
-@dataclass(frozen=True)
-class AxisCheck:
-    """One axis of a check: ``rmse`` and the scale it is divided by (``scale``), ``ratio``, ``n``."""
-
-    rmse: float
-    scale: float
-    n: int
-
-    @property
-    def ratio(self) -> float | None:
-        return self.rmse / self.scale if self.scale > 0 else None
-
-    def to_dict(self) -> dict:
-        return {"rmse": self.rmse, "scale": self.scale, "ratio": self.ratio, "n": self.n}
-
-
-def _check(simulated: np.ndarray, recorded: np.ndarray, scale: float) -> AxisCheck:
-    ok = np.isfinite(simulated) & np.isfinite(recorded)
-    if not ok.any():
-        return AxisCheck(math.nan, scale, 0)
-    diff = simulated[ok] - recorded[ok]
-    return AxisCheck(float(np.sqrt(np.mean(diff * diff))), scale, int(ok.sum()))
 
 
 def _inside(channel: Channel, windows: Sequence[tuple[float, float]]) -> np.ndarray:
@@ -80,17 +55,6 @@ def _inside(channel: Channel, windows: Sequence[tuple[float, float]]) -> np.ndar
     for lo, hi in windows:
         keep |= (channel.time_s >= lo) & (channel.time_s <= hi)
     return keep
-
-
-def recorded_measurements(rec: RecordedSignals, time_s: np.ndarray) -> np.ndarray:
-    """Measurement rows (``M_*``) from the recorded attitude and body rates at ``time_s``
-    (linear interpolation; position, velocity and acceleration left at zero: attitude mode)."""
-    meas = np.zeros((len(time_s), M_SIZE))
-    euler = np.column_stack([rec.attitude.at(time_s, i) for i in range(3)])
-    body = np.column_stack([rec.rates.at(time_s, i) for i in range(3)])
-    meas[:, S_ROLL:S_ROLL + 3] = euler
-    meas[:, S_ROLL_RATE:S_ROLL_RATE + 3] = euler_rates(euler[:, 0], euler[:, 1], body)
-    return meas
 
 
 def step_on_recorded_state(ctrl: AsFlown, reference: Reference, rec: RecordedSignals,
@@ -141,7 +105,7 @@ def controller_on_recorded_state(ctrl: AsFlown, references: Sequence[Reference],
                 here = (t_rec >= lo) & (t_rec <= hi)
                 sim[here] = np.interp(t_rec[here], t, o[:, column0 + i])
             recorded = channel.values[keep, i]
-            result[key][axis] = _check(sim, recorded, float(np.std(recorded)))
+            result[key][axis] = axis_check(sim, recorded, float(np.std(recorded)))
     return result
 
 
@@ -182,27 +146,6 @@ class PlaybackOutputs:
         out[O_TAU_X:O_TAU_X + 3] = self._u[k] * self._tau
         out[O_OUT_ROLL:O_OUT_ROLL + 3] = self._u[k]
         return ControlOutput(float(out[O_THRUST]), out[O_TAU_X:O_TAU_X + 3].copy(), out.copy())
-
-
-def kinematic_consistency(rec: RecordedSignals, windows: Sequence[tuple[float, float]], horizon_s: float,
-                          baseline: dict[str, float], dt_s: float = 0.0025) -> dict:
-    """How far the logged attitude is from the integral of the logged body rates over ``horizon_s``
-    (restarted from the logged attitude each time): the floor of :func:`plant_on_recorded_outputs`
-    that no plant can beat (EKF corrections, gyro bias, sampling and timing of ATT vs RATE).
-    ``{axis: AxisCheck}`` in deg on the simulation grid, scaled by ``baseline``."""
-    errors = []
-    step = max(2, int(round(horizon_s / dt_s)))
-    for lo, hi in windows:
-        grid = np.arange(lo, hi, dt_s)
-        meas = recorded_measurements(rec, grid)
-        euler, rates = meas[:, S_ROLL:S_ROLL + 3], meas[:, S_ROLL_RATE:S_ROLL_RATE + 3]
-        for start in range(0, len(grid) - 1, step):
-            seg = slice(start, min(len(grid), start + step))
-            integral = euler[start] + np.concatenate([np.zeros((1, 3)), np.cumsum(
-                0.5 * (rates[seg][1:] + rates[seg][:-1]) * dt_s, axis=0)])
-            errors.append(np.degrees(integral - euler[seg]))
-    err = np.concatenate(errors) if errors else np.zeros((0, 3))
-    return {axis: _check(err[:, i], np.zeros(len(err)), baseline.get(axis, math.nan)) for i, axis in enumerate(AXES)}
 
 
 def steady_rotor_speeds(vehicle: VehicleParams, output: np.ndarray) -> np.ndarray:
@@ -265,7 +208,7 @@ def plant_on_recorded_outputs(vehicle: VehicleParams, references, reconstruction
         err = np.degrees(simulated - att.values[keep, i])
         if axis == "yaw":
             err = (err + 180.0) % 360.0 - 180.0
-        out[axis] = _check(err, np.zeros_like(err), baseline.get(axis, math.nan))
+        out[axis] = axis_check(err, np.zeros_like(err), baseline.get(axis, math.nan))
     return out
 
 
@@ -351,7 +294,7 @@ def position_controller_on_recorded_state(ctrl: AsFlown, result: "log_replay.Rep
             sim[here] = np.interp(t_rec[here], t, rows[:, {"roll_target": 0, "pitch_target": 1,
                                                            "throttle": 2}[name]])
         recorded = channel.values[keep, column]
-        checks[name] = _check(sim * scale, recorded * scale, float(np.std(recorded * scale)))
+        checks[name] = axis_check(sim * scale, recorded * scale, float(np.std(recorded * scale)))
         ok = np.isfinite(sim)
         checks["bias"][name] = float(np.mean(sim[ok] - recorded[ok]) * scale) if ok.any() else math.nan
     return checks

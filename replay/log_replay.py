@@ -60,6 +60,7 @@ from flightlog.replay.log_reference import (
 from flightlog.replay.output_error import refine_effectiveness
 from flightlog.replay.recorded import RecordedSignals, recorded_signals
 from flightlog.replay.reconstruct import GRID_HZ, SMOOTH_SAMPLES, Reconstruction, reconstruct
+from flightlog.replay.resolution import resolution_notes
 from flightlog.replay.registry import canonical_name, controller_gains, make_controller
 from flightlog.replay.tuning import (
     TUNED_CONTROLLERS, TUNINGS, as_logged, build_controller, gains_from_flat, matched_tuning,
@@ -713,6 +714,9 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
                               tuple(warnings), controller_gains(ctrl),
                               (tuned[name] if name in tuned else as_logged(ctrl)).to_dict()))
         notes += [w for w in warnings if w not in notes]
+        if role == "self_replay":
+            notes += resolution_notes(rec, [(f.index, w) for f, w in zip(eval_flights, per_flight_windows)],
+                                      [{a: fid.get(a, {}).get("baseline_rmse") for a in AXES} for fid in flight_fid])
     return ReplayResult(log, plan.mode, mode, recorded, tuple(runs), refs, plant.vehicle, ident, vehicle_source,
                         tuple(r for r in recons if r is not None), recon_note, gains, tuple(dict.fromkeys(notes)),
                         disturbances.describe() if disturbances is not None else None, seed, corrections)
