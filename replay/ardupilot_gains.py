@@ -66,10 +66,12 @@ class AsFlownGains:
     rate forward whatever ATC_RATE_FF_ENAB says; ``position_lean_shaping`` whether the
     position controller's lean angles go through input shaping and feed their rates forward
     (with ATC_RATE_FF_ENAB; 3.3's position modes call ``angle_ef_roll_pitch_rate_ef_yaw``, which
-    neither shapes nor feeds roll and pitch forward); ``error_precession`` the 3.x term that
-    rotates the roll and pitch errors with the body's yaw rate (rate target x += error y x gyro z,
-    y -= error x x gyro z: 3.3 ``update_rate_bf_targets``, 3.4-3.6 ``attitude_controller_run_quat``;
-    later firmware rotates the target's feed-forward into the body frame instead).
+    neither shapes nor feeds roll and pitch forward); ``error_precession`` the term that rotates
+    the roll and pitch errors with the body's yaw rate (rate target x += error y x gyro z, y -=
+    error x x gyro z), set for 3.3 (``update_rate_bf_targets``). 3.4 to 4.4 have it too
+    (``attitude_controller_run_quat``, later clamped to +-45 deg of error) but it is not set there:
+    on the 3.4 and 3.6 logs it made the controller check's outputs worse (docs/replay_real_logs.md);
+    recent 4.x rotates the target's feed-forward into the body frame instead.
 
     Position (NED): ``posxy_p`` 1/s, velocity PID ``velxy_p`` 1/s, ``velxy_i`` 1/s^2,
     ``velxy_d`` -, ``velxy_imax_mps2``, filters Hz, ``accel_xy_mps2`` the limit of the position
@@ -241,9 +243,9 @@ def as_flown_gains(params: Mapping[str, float], version: tuple[int, int] | None 
     base = AsFlownGains(generation=generation)
     r = _Reader(params)
     r.values = {f.name: getattr(base, f.name) for f in fields(base) if f.name not in ("sources", "generation")}
-    if generation != "4.x":
+    if generation == "3.3":
         r.values["error_precession"] = True
-        r.sources["error_precession"] = "3.x: roll/pitch errors rotated by the gyro's yaw rate"
+        r.sources["error_precession"] = "3.3 update_rate_bf_targets: roll/pitch errors rotated by the gyro's yaw rate"
     rad = math.radians
     if generation == "3.3":
         unit = CDEG_PER_RAD / OUTPUT_SPAN_3_3

@@ -247,7 +247,7 @@ def position_controller_on_recorded_state(ctrl: AsFlown, result: "log_replay.Rep
     """Full mode's controller check: the as-flown kernel in ``MODE_POSITION`` stepped on the
     *recorded* position (the position pairs' actual), EKF velocity and its derivative, attitude
     and rates; its lean-angle targets vs ATT.DesRoll/DesPitch (deg) and its throttle vs the
-    logged motor throttle, each an :class:`AxisCheck` (``rmse / std(recorded)``), and under
+    logged motor throttle, each an :class:`~flightlog.replay.resolution.AxisCheck` (``rmse / std(recorded)``), and under
     ``bias`` their mean differences (deg, throttle). The controller starts as the self-replay's
     does (``plant`` given: :func:`~flightlog.replay.log_replay._warm_memory`), else from zeros.
     ``result`` is a full-mode :class:`~flightlog.replay.log_replay.ReplayResult`; {} when it has

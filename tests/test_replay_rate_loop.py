@@ -238,7 +238,7 @@ def test_reconstruction_takes_no_torque_from_outputs_the_motors_did_not_get():
     assert abs(full.angular_accel_rad_s2[inside, 0].mean()) > 10.0  # the outputs' torque, cancelled
 
 
-# ----------------------------------------------------------------------------- 3.x angle controller structure
+# ----------------------------------------------------------------------------- 3.3 angle controller structure
 
 def _step_targets(params, meas_euler, ref_euler, gyro_body=(0.0, 0.0, 0.0), ref_rates=(0.0, 0.0, 0.0),
                   mode=MODE_ATTITUDE):
@@ -259,14 +259,16 @@ def _step_targets(params, meas_euler, ref_euler, gyro_body=(0.0, 0.0, 0.0), ref_
     return out[O_ROLL_D:O_ROLL_D + 2], out[O_RATE_P_D:O_RATE_P_D + 3]
 
 
-def test_3x_roll_and_pitch_errors_rotate_with_the_gyro_yaw_rate_and_4x_do_not():
-    """3.3 ``update_rate_bf_targets`` / 3.4-3.6 ``attitude_controller_run_quat``: rate target
-    x += error_y * gyro_z, y -= error_x * gyro_z (level vehicle: body errors are the Euler errors)."""
+def test_3_3_roll_and_pitch_errors_rotate_with_the_gyro_yaw_rate():
+    """3.3 ``update_rate_bf_targets``: rate target x += error_y * gyro_z, y -= error_x * gyro_z
+    (level vehicle: body errors are the Euler errors); not set for 3.4-3.6 and 4.x (measured and
+    not kept there, docs/replay_real_logs.md)."""
     er, ep, r = math.radians(2.0), math.radians(-3.0), math.radians(90.0)
     _, rates = _step_targets(PARAMS_3_3, (0.0, 0.0, 0.3), (er, ep, 0.3), gyro_body=(0.0, 0.0, r))
     assert rates[:2] == pytest.approx((9.0 * er + ep * r, 9.0 * ep - er * r), rel=1e-9)
+    assert not as_flown_gains(PARAMS_3_4).error_precession
     _, rates34 = _step_targets(PARAMS_3_4, (0.0, 0.0, 0.3), (er, ep, 0.3), gyro_body=(0.0, 0.0, r))
-    assert rates34[:2] == pytest.approx((9.0 * er + ep * r, 9.0 * ep - er * r), rel=1e-9)
+    assert rates34[:2] == pytest.approx((9.0 * er, 9.0 * ep), rel=1e-9)
     params4 = {"ATC_RAT_RLL_FLTT": 20.0, "ATC_ANG_RLL_P": 9.0, "ATC_ANG_PIT_P": 9.0, "ATC_RATE_FF_ENAB": 0,
                "ATC_ACCEL_R_MAX": 0, "ATC_ACCEL_P_MAX": 0, "ATC_ACCEL_Y_MAX": 0}
     assert not as_flown_gains(params4).error_precession

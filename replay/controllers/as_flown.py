@@ -19,7 +19,7 @@ The configuration comes from the log's PARM per firmware generation
   roll/pitch rate in those modes either (``flightlog.replay.log_reference.lean_feedforward_off``).
 * **Angle controller.** Body-frame angle error -> ``sqrt_controller(error, ATC_ANG_*_P,
   accel/2)`` (plain P when the acceleration limit is off) plus the target's body rates,
-  limited by ATC_RATE_*_MAX; on 3.x the roll and pitch errors are rotated with the body
+  limited by ATC_RATE_*_MAX; on 3.3 the roll and pitch errors are rotated with the body
   (``error_precession``: x += error_y * gyro_z, y -= error_x * gyro_z). 3.3 feeds the yaw target's rate forward even with
   ATC_RATE_FF_ENAB off (its ``angle_ef_roll_pitch_rate_ef_yaw`` adds the pilot's earth-frame
   yaw rate, converted to body rates at the target attitude; only roll and pitch lose theirs);
@@ -222,7 +222,7 @@ def as_flown_step(g, mem, meas, ref, dt, out):
         err_b = err_x if axis == 0 else (err_y if axis == 1 else err_z)
         gyro = gyro_x if axis == 0 else (gyro_y if axis == 1 else gyro_z)
         target = sqrt_controller(err_b, g[G_ANG_P + axis], g[G_ACC_CTRL + axis], dt)
-        if g[G_PRECESSION] > 0.5:  # 3.x: the roll and pitch errors rotate with the body, not the target frame
+        if g[G_PRECESSION] > 0.5:  # the roll and pitch errors rotate with the body, not the target frame
             if axis == 0:
                 target += err_y * gyro_z
             elif axis == 1:
