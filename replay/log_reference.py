@@ -331,8 +331,9 @@ def lean_feedforward_off(log: FlightLog, t_grid: np.ndarray) -> np.ndarray:
     pitch targets are the lean angles themselves (no input shaping) and only the earth-frame yaw
     rate is fed forward, whatever ATC_RATE_FF_ENAB says; the shaped targets and their rates
     (``angle_ef_roll_pitch_rate_ef_yaw_smooth``) are STABILIZE's, ALT_HOLD's and DRIFT's, and
-    ACRO / SPORT feed the pilot's rates forward. 3.4 and later shape every mode's lean angles
-    (``input_euler_angle_roll_pitch_euler_rate_yaw``): nothing is marked."""
+    ACRO / SPORT feed the pilot's rates forward. (Read in the 3.3-era source for LOITER, AUTO and
+    LAND; the other position modes are taken to do the same.) 3.4 and later shape every mode's
+    lean angles (``input_euler_angle_roll_pitch_euler_rate_yaw``): nothing is marked."""
     off = np.zeros(len(t_grid), dtype=bool)
     if log.vehicle not in ("copter", "unknown"):
         return off

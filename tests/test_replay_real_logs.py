@@ -109,9 +109,11 @@ def test_self_replay_runs_on_every_real_log_with_rate(self_replays):
 def test_median_self_replay_ratio_over_the_real_flights(self_replays):
     """The issue's goal is a median ratio <= 0.3 for roll, pitch and yaw; measured (attitude mode,
     9 flights, 10-50 Hz RATE, estimator-correction model: the simulated estimate vs ATT) roll 0.33,
-    pitch 0.31, yaw 0.17 (0.45 / 0.34 / 0.23 before the rate-loop fixes: yaw feed-forward without
-    the target's discontinuities, 3.3's yaw feed-forward, logged rate integrators, the 3.x throttle
-    cut; without the estimator model 0.50 / 0.43 / 0.64), so the goal is met on yaw only; this
+    pitch 0.31, yaw 0.15 (0.17 before 3.3's position modes lost their roll/pitch feed-forward and
+    3.3 got its error precession term; 0.45 / 0.34 / 0.23 before the rate-loop fixes: yaw
+    feed-forward without the target's discontinuities, 3.3's yaw feed-forward, logged rate
+    integrators, the 3.x throttle cut; without the estimator model 0.50 / 0.43 / 0.64), so the
+    goal is met on yaw only; this
     guards what is achieved (docs/replay_real_logs.md)."""
     ratios = {axis: [] for axis in ("roll", "pitch", "yaw")}
     for result in self_replays.values():
