@@ -66,6 +66,15 @@ class AsFlownGains:
     rate forward whatever ATC_RATE_FF_ENAB says. ``velocity_target_ff``: the position controller
     feeds the derivative of its velocity target forward instead of the desired acceleration (up to
     3.5: no PSC_VELXY_D; 3.3-3.5 then also have no velocity D term, ``velxy_d`` 0).
+    ``position_lean_shaping`` whether the
+    position controller's lean angles go through input shaping and feed their rates forward
+    (with ATC_RATE_FF_ENAB; 3.3's position modes call ``angle_ef_roll_pitch_rate_ef_yaw``, which
+    neither shapes nor feeds roll and pitch forward); ``error_precession`` the term that rotates
+    the roll and pitch errors with the body's yaw rate (rate target x += error y x gyro z, y -=
+    error x x gyro z), set for 3.3 (``update_rate_bf_targets``). 3.4 to 4.4 have it too
+    (``attitude_controller_run_quat``, later clamped to +-45 deg of error) but it is not set there:
+    on the 3.4 and 3.6 logs it made the controller check's outputs worse (docs/replay_real_logs.md);
+    recent 4.x rotates the target's feed-forward into the body frame instead.
 
     Position (NED): ``posxy_p`` 1/s, velocity PID ``velxy_p`` 1/s, ``velxy_i`` 1/s^2,
     ``velxy_d`` -, ``velxy_imax_mps2``, filters Hz, ``accel_xy_mps2`` the limit of the position
@@ -98,6 +107,8 @@ class AsFlownGains:
     rate_ff_enable: bool = True
     yaw_rate_ff_always: bool = False
     velocity_target_ff: bool = False
+    position_lean_shaping: bool = True
+    error_precession: bool = False
     posxy_p: float = 1.0
     velxy_p: float = 2.0
     velxy_i: float = 1.0
@@ -236,12 +247,18 @@ def as_flown_gains(params: Mapping[str, float], version: tuple[int, int] | None 
     base = AsFlownGains(generation=generation)
     r = _Reader(params)
     r.values = {f.name: getattr(base, f.name) for f in fields(base) if f.name not in ("sources", "generation")}
+    if generation == "3.3":
+        r.values["error_precession"] = True
+        r.sources["error_precession"] = "3.3 update_rate_bf_targets: roll/pitch errors rotated by the gyro's yaw rate"
     rad = math.radians
     if generation == "3.3":
         unit = CDEG_PER_RAD / OUTPUT_SPAN_3_3
         r.values["output_scale"] = OUTPUT_SPAN_3_3
         r.values["yaw_rate_ff_always"] = True
         r.sources["yaw_rate_ff_always"] = "3.3 adds the yaw rate feed-forward with ATC_RATE_FF_ENAB off"
+        r.values["position_lean_shaping"] = False
+        r.sources["position_lean_shaping"] = ("3.3 position modes (angle_ef_roll_pitch_rate_ef_yaw): lean angles "
+                                              "unshaped, no roll/pitch feed-forward")
         r.sources["output_scale"] = "3.3 rate outputs span +-4500"
         r.axes("ang_p", "STB_{}_P")
         r.axes("rat_p", "RATE_{}_P", unit)
