@@ -255,23 +255,71 @@ def _airborne_mask(t: np.ndarray, windows: Sequence[tuple[float, float]]) -> np.
     return mask
 
 
+def _steady_hover(rec: RecordedSignals, windows: Sequence[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """(mask on ``rec.throttle``'s time base of the steady-hover samples inside ``windows``: climb,
+    vertical acceleration and tilt small; the throttle there x cos(tilt), the share that carries
+    the weight)."""
+    t = rec.throttle.time_s
+    inside = _airborne_mask(t, windows)
+    vd = rec.velocity.at(t, 2)
+    dt = float(np.median(np.diff(rec.velocity.time_s))) if len(rec.velocity.time_s) > 1 else math.nan
+    acc = np.gradient(uniform_filter1d(rec.velocity.values[:, 2], 5), rec.velocity.time_s)
+    acc_t = np.interp(t, rec.velocity.time_s, acc)
+    roll, pitch = rec.attitude.at(t, 0), rec.attitude.at(t, 1)
+    cos_tilt = np.cos(roll) * np.cos(pitch)
+    steady = (inside & (np.abs(vd) < HOVER_CLIMB_MPS) & (np.abs(acc_t) < HOVER_ACCEL_MPS2)
+              & (cos_tilt > math.cos(math.radians(HOVER_TILT_DEG))) & np.isfinite(dt))
+    values = rec.throttle.values[:, 0] * cos_tilt
+    return steady & (values > 0.02) & (values < 0.98), values
+
+
+#: steady hovers of at least this long are compared (:func:`hover_throttle_changes`), s
+HOVER_SEGMENT_S = 3.0
+#: a steady-hover throttle this many times another (between flights, or within one) is a change
+#: of the vehicle's weight or thrust, not noise (the hovers of one flight agree within 10 % on the
+#: shared logs)
+HOVER_CHANGE_RATIO = 1.3
+
+
+def hover_throttle_changes(rec: RecordedSignals, flights: Mapping[int, Sequence[tuple[float, float]]]) -> list[str]:
+    """Notes where the steady-hover throttle (x cos tilt; hovers of :data:`HOVER_SEGMENT_S` or
+    more) of the airborne windows ``flights`` (flight number -> windows, s since boot) differs by
+    :data:`HOVER_CHANGE_RATIO` or more between flights or within one: the weight or the thrust per
+    throttle changed (a payload picked up or dropped, another battery), and one identified plant
+    per log cannot be right for all of them."""
+    if rec.throttle is None or rec.velocity is None or rec.attitude is None or len(rec.throttle.time_s) < 2:
+        return []
+    t = rec.throttle.time_s
+    hovers: dict[int, list[tuple[float, float, float]]] = {}
+    for number, windows in flights.items():
+        steady, values = _steady_hover(rec, windows)
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], steady.astype(np.int8), [0]))))
+        for a, b in zip(edges[::2], edges[1::2] - 1):
+            if t[b] - t[a] >= HOVER_SEGMENT_S:
+                hovers.setdefault(number, []).append((float(t[a]), float(t[b]), float(np.median(values[a:b + 1]))))
+    notes = []
+    medians = {n: float(np.median([h[2] for h in hs])) for n, hs in hovers.items()}
+    if len(medians) > 1 and max(medians.values()) >= HOVER_CHANGE_RATIO * min(medians.values()):
+        notes.append("the steady-hover throttle differs between flights (" + ", ".join(
+            f"flight {n} {v:.2f}" for n, v in sorted(medians.items())) + "): the vehicle's weight or thrust per "
+            "throttle changed between them (a payload, another battery); the replay identifies one plant per log, "
+            "so in full mode the translational reconstruction carries the difference as a vertical disturbance")
+    for n, hs in sorted(hovers.items()):
+        values = [h[2] for h in hs]
+        if len(values) > 1 and max(values) >= HOVER_CHANGE_RATIO * min(values):
+            notes.append(f"flight {n}: the steady-hover throttle changes within the flight (" + ", ".join(
+                f"{v:.2f} at {a:.0f}-{b:.0f} s" for a, b, v in hs) + "): its weight or thrust per throttle changed "
+                "(a payload picked up or dropped); one identified plant cannot hold across it")
+    return notes
+
+
 def hover_throttle(rec: RecordedSignals, windows: Sequence[tuple[float, float]],
                    params: Mapping[str, float]) -> tuple[Estimate, Estimate]:
     """(physical hover throttle, the hover throttle the autopilot used) for the airborne ``windows``."""
     controller = _controller_hover(rec, windows, params)
     if rec.throttle is not None and rec.velocity is not None and rec.attitude is not None:
-        t = rec.throttle.time_s
-        inside = _airborne_mask(t, windows)
-        vd = rec.velocity.at(t, 2)
-        dt = float(np.median(np.diff(rec.velocity.time_s)))
-        acc = np.gradient(uniform_filter1d(rec.velocity.values[:, 2], 5), rec.velocity.time_s)
-        acc_t = np.interp(t, rec.velocity.time_s, acc)
-        roll, pitch = rec.attitude.at(t, 0), rec.attitude.at(t, 1)
-        cos_tilt = np.cos(roll) * np.cos(pitch)
-        steady = (inside & (np.abs(vd) < HOVER_CLIMB_MPS) & (np.abs(acc_t) < HOVER_ACCEL_MPS2)
-                  & (cos_tilt > math.cos(math.radians(HOVER_TILT_DEG))) & np.isfinite(dt))
-        values = rec.throttle.values[steady, 0] * cos_tilt[steady]
-        values = values[(values > 0.02) & (values < 0.98)]
+        steady, weight_share = _steady_hover(rec, windows)
+        values = weight_share[steady]
         if values.size >= MIN_HOVER_SAMPLES:
             lo, mid, hi = np.percentile(values, [10, 50, 90])
             return Estimate(float(mid), float(lo), float(hi), "1", "identified",

@@ -54,7 +54,7 @@ from flightlog.replay.estimator import DESCRIPTION as ESTIMATOR_MODEL, Estimator
 from flightlog.replay.fidelity import aggregate, compare, output_fidelity
 from flightlog.replay.frames import FIRMWARE_VERSION, logs_plant_rates, state_frames, virtual_source
 from flightlog.replay.kernels import lowpass2_delay_s
-from flightlog.replay.identify import AXES, IdentifiedVehicle, identify
+from flightlog.replay.identify import AXES, IdentifiedVehicle, hover_throttle_changes, identify
 from flightlog.replay.log_reference import (
     LogReference, ReplayPlan, ReplayWindow, check_mode, plan_replay, recorded_position, replay_windows, setpoint_span,
     window_reference,
@@ -572,7 +572,7 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
                seed: int = 1, dt_s: float = DEFAULT_DT_S, reconstruct_disturbance: bool = True,
                spreads: bool = True, identify_by_output_error: bool = True,
                recorded: Evaluation | None = None, tuning: str = "as_logged",
-               tuning_environment: str = "outdoor", estimator: bool = True, navigation: bool = False) -> ReplayResult:
+               tuning_environment: str = "outdoor", estimator: bool = True, navigation: bool = True) -> ReplayResult:
     """Replay ``log`` (module docstring).
 
     Parameters
@@ -604,8 +604,9 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
         Full mode with a reconstruction and a logged velocity: every run's controller measures the
         simulated position plus the navigation correction (``flightlog.replay.position_estimate``:
         the logged position less the integral of the logged velocity), and the position fidelity
-        compares that estimate with the logged position. False (the default; measured and not
-        made the default: docs/replay_real_logs.md): the simulated position itself.
+        compares that estimate with the logged position, as ``estimator`` does for the attitude
+        (the flight controller acted on its estimate, GPS corrections included). False: the
+        simulated position itself (docs/replay_real_logs.md measures both).
     recorded : Evaluation, optional
         ``evaluate(log)`` (automatic phases) when the caller already has it: its pairs and
         flights are used instead of evaluating the log again (its step responses are left out
@@ -668,6 +669,10 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
     ident = identify(vrec, log.params, gains, airborne, frame_class_of(log)) if known is None else None
     if ident is not None:
         notes += list(ident.notes)
+        by_flight: dict[int, list[tuple[float, float]]] = {}
+        for w in windows:
+            by_flight.setdefault(w.flight, []).append((w.start_s, w.end_s))
+        notes += hover_throttle_changes(rec, by_flight)
     plant = _plant_of(known) if known is not None else _identified_plant(ident)
     refs = tuple(window_reference(log, plan, w, vrec, plant.vehicle, dt_s) for w in windows)
     for ref in refs:

@@ -58,20 +58,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mode", default="attitude", choices=("attitude", "full"))
     parser.add_argument("--no-estimator", action="store_true",
                         help="without the estimator-correction model (the controllers measure the simulated attitude)")
-    parser.add_argument("--navigation", action="store_true",
-                        help="full mode with the navigation-correction model (the controllers measure the simulated "
-                             "position plus the logged position less the integral of the logged velocity)")
+    parser.add_argument("--no-navigation", action="store_true",
+                        help="full mode without the navigation-correction model (the controllers measure the simulated "
+                             "position itself, not plus the logged position less the integral of the logged velocity)")
     args = parser.parse_args(argv)
     paths = [Path(p) for p in args.logs] or sorted((REPO.parent / "shared" / "real_logs").iterdir())
     warnings.simplefilter("ignore")
     axes = AXES if args.mode == "full" else AXES[:3]
     lines = [f"# Self-replay of the real logs ({args.mode} mode)", "",
              f"Produced with `python scripts/replay_table.py{' --mode full' if args.mode == 'full' else ''}"
-             f"{' --no-estimator' if args.no_estimator else ''}{' --navigation' if args.navigation else ''}`. "
+             f"{' --no-estimator' if args.no_estimator else ''}{' --no-navigation' if args.no_navigation else ''}`. "
              + ("Without the estimator-correction model: the controllers measure the simulated attitude and "
                 "the fidelity compares it with ATT. " if args.no_estimator else
                 f"Attitude on the {ESTIMATOR_MODEL}. ")
-             + (f"Position on the {NAVIGATION_MODEL}. " if args.navigation and args.mode == "full" else "")
+             + ((f"Position on the {NAVIGATION_MODEL}. " if not args.no_navigation else
+                 "Without the navigation-correction model: the controllers measure the simulated position. ")
+                if args.mode == "full" else "")
              + "Each cell: ratio (rmse simulated vs recorded / rmse setpoint vs recorded, same unit); "
              "0 reproduces the flight, 1 is no better than the setpoint. Goal: median <= 0.3.", "",
              "| log | firmware | flight | RATE Hz | " + " | ".join(axes) + " | effectiveness roll/pitch/yaw (rad/s^2) |",
@@ -79,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     ratios: dict[str, list[float]] = {a: [] for a in axes}
     for path, log in copter_logs_with_rate(paths):
         result = replay_log(log, mode=args.mode, controllers=["as_flown"], spreads=False,
-                            estimator=not args.no_estimator, navigation=args.navigation)
+                            estimator=not args.no_estimator, navigation=not args.no_navigation)
         fw = log.firmware.version if log.firmware is not None else "?"
         if not result.runs:
             lines.append(f"| `{path.name}` | {fw} | - | - | " + " | ".join("-" for _ in axes)

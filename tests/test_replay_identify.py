@@ -368,3 +368,27 @@ def test_rotor_accelerations_are_the_plants_mixer_and_rotor_lag():
     huge = np.tile([3.0, 0.0, 0.0], (n, 1))
     limited, _, _ = rotor_accelerations(VEHICLE, dt, huge, throttle)
     assert limited[-1, 0] < 0.8 * TRUE_B[0] * 3.0
+
+
+def _hover_signals(throttle_of_t):
+    """10 Hz recorded signals of a vehicle hovering level and still, its throttle ``throttle_of_t(t)``."""
+    t = np.arange(0.0, 100.0, 0.1)
+    zeros = np.zeros((len(t), 3))
+    return RecordedSignals(attitude=Channel(t, zeros, "ATT", "rad"), velocity=Channel(t, zeros, "XKF1", "m/s"),
+                           throttle=Channel(t, throttle_of_t(t)[:, None], "CTUN.ThO", "1"))
+
+
+def test_a_hover_throttle_that_changes_between_or_within_flights_is_said():
+    """Steady hovers at 0.16 in flight 1 and 0.35 in flight 2 (beastayyg__sample.bin: a payload or
+    another battery): one note naming both; a flight whose hover steps 0.20 -> 0.30 in the air: one
+    note naming the hovers; hovers within 10 % of each other: nothing."""
+    from flightlog.replay.identify import hover_throttle_changes
+
+    two = _hover_signals(lambda t: np.where(t < 50.0, 0.16, 0.35))
+    (note,) = hover_throttle_changes(two, {1: [(5.0, 45.0)], 2: [(55.0, 95.0)]})
+    assert "differs between flights (flight 1 0.16, flight 2 0.35)" in note
+    step = _hover_signals(lambda t: np.where(t < 50.0, 0.20, 0.30))
+    (note,) = hover_throttle_changes(step, {1: [(5.0, 45.0), (55.0, 95.0)]})
+    assert note.startswith("flight 1: the steady-hover throttle changes within the flight (0.20 at 5-45 s, 0.30 at 55-95 s)")
+    steady = _hover_signals(lambda t: 0.30 + 0.01 * np.sin(t))
+    assert hover_throttle_changes(steady, {1: [(5.0, 45.0)], 2: [(55.0, 95.0)]}) == []

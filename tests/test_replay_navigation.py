@@ -136,8 +136,8 @@ def test_navigation_correction_is_zero_on_a_simulated_log(fast_log):
     """Known truth, 50 Hz, full mode: the simulated log's position is the integral of its velocity,
     so the navigation correction is ~0 (measured below 0.1 mm rms) and the self-replay's fidelity is
     that of the replay without it (measured: unchanged to 1e-3); the document names the model."""
-    with_c = replay_log(fast_log, mode="full", controllers=["as_flown"], spreads=False, navigation=True)
-    without = replay_log(fast_log, mode="full", controllers=["as_flown"], spreads=False)
+    with_c = replay_log(fast_log, mode="full", controllers=["as_flown"], spreads=False)  # the default
+    without = replay_log(fast_log, mode="full", controllers=["as_flown"], spreads=False, navigation=False)
     assert with_c.mode == "full" and with_c.positions and not without.positions
     for corr in with_c.positions:
         assert float(np.sqrt(np.mean(corr.ned_m ** 2))) < 1e-3

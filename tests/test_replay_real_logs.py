@@ -109,11 +109,12 @@ def test_self_replay_runs_on_every_real_log_with_rate(self_replays):
 def test_median_self_replay_ratio_over_the_real_flights(self_replays):
     """The issue's goal is a median ratio <= 0.3 for roll, pitch and yaw; measured (attitude mode,
     9 flights, 10-50 Hz RATE, estimator-correction model: the simulated estimate vs ATT) roll 0.33,
-    pitch 0.29, yaw 0.16 with the vehicle's rates taken before the gyro filter (0.33 / 0.31 / 0.17
-    with the logged rates flown as the plant's; 0.45 / 0.34 / 0.23 before the rate-loop fixes: yaw
-    feed-forward without the target's discontinuities, 3.3's yaw feed-forward, logged rate
-    integrators, the 3.x throttle cut; without the estimator model 0.50 / 0.43 / 0.64), so the goal
-    is met on pitch and yaw; this guards what is achieved (docs/replay_real_logs.md)."""
+    pitch 0.29, yaw 0.17: the vehicle's rates taken before the gyro filter (0.33 / 0.31 / 0.17 with
+    the logged rates flown as the plant's) and 3.3's angle controller by mode (`dronekitla` 1.12 /
+    0.86 -> 0.59 / 0.36); 0.45 / 0.34 / 0.23 before the rate-loop fixes (yaw feed-forward without
+    the target's discontinuities, 3.3's yaw feed-forward, logged rate integrators, the 3.x throttle
+    cut); without the estimator model 0.50 / 0.43 / 0.64. The goal is met on pitch and yaw; this
+    guards what is achieved (docs/replay_real_logs.md)."""
     ratios = {axis: [] for axis in ("roll", "pitch", "yaw")}
     for result in self_replays.values():
         for fid in result.runs[0].flight_fidelity:
@@ -127,12 +128,14 @@ def test_median_self_replay_ratio_over_the_real_flights(self_replays):
 
 
 def test_median_full_self_replay_ratio_where_position_targets_exist():
-    """Full mode on the 4 flights with position and height targets: measured medians roll 2.38,
-    pitch 1.15, x 0.73, y 0.93, alt 0.73 with the estimator-correction model (2.57, 1.21, 0.72,
-    0.94, 0.73 without it; the lean angles then come from the simulated position
-    loop, whose errors add to the attitude's; these flights track attitude closely, so the
-    baselines are small) -- the goal (<= 0.3) is not met (docs/replay_real_logs.md). This
-    guards what is achieved."""
+    """Full mode on the 4 flights with position and height targets, with the navigation-correction
+    model (the default: the controllers measure the simulated position plus the logged position
+    less the integral of the logged velocity, as the estimator model does for the attitude):
+    measured medians roll 1.53, pitch 1.02, x 0.38, y 0.31, alt 0.39 (without it 2.38 / 1.15 / 0.73
+    / 0.93 / 0.73; the lean angles come from the simulated position loop, whose errors add to the
+    attitude's, and these flights track attitude within tenths of a degree, so the baselines are
+    small) -- the goal (<= 0.3) is not met (docs/replay_real_logs.md). This guards what is
+    achieved."""
     ratios: dict[str, list[float]] = {axis: [] for axis in ("roll", "pitch", "x", "y", "alt")}
     for path in real_log_paths():
         log = read(path)
@@ -147,7 +150,7 @@ def test_median_full_self_replay_ratio_where_position_targets_exist():
                     ratios[axis].append(fid[axis]["ratio"])
     if not ratios["x"]:
         pytest.skip("no real logs with position targets and RATE")
-    bounds = {"roll": 2.5, "pitch": 1.25, "x": 0.8, "y": 1.0, "alt": 0.8}
+    bounds = {"roll": 1.7, "pitch": 1.15, "x": 0.45, "y": 0.40, "alt": 0.45}
     for axis, values in ratios.items():
         assert len(values) >= 3, axis
         assert float(np.median(values)) < bounds[axis], (axis, sorted(values))

@@ -94,6 +94,8 @@ def _disturbance_lines(result) -> list[str]:
         lines.append(f"extra disturbances: {extra}")
     if result.corrections:
         lines.append(f"attitude: {result.estimator_summary()['model']}")
+    if result.positions:
+        lines.append(f"position: {result.estimator_summary()['position']['model']}")
     return lines
 
 
