@@ -37,6 +37,20 @@ DESCRIPTION = ("estimator-correction model: each controller measures the simulat
                "window start); attitude fidelity compares that estimate with ATT")
 
 
+def departure_from_integral(values: np.ndarray, rates: np.ndarray, time_s: np.ndarray) -> np.ndarray:
+    """``values - (values[0] + trapezoid integral of rates from time_s[0])``, (n, k): how far a
+    logged estimate leaves the integral of its own logged rate over one window."""
+    steps = np.diff(time_s)[:, None] * 0.5 * (rates[1:] + rates[:-1])
+    return values - (values[0] + np.concatenate([np.zeros((1, values.shape[1])), np.cumsum(steps, axis=0)]))
+
+
+def axis_summary(values: np.ndarray, axes, unit: str) -> dict:
+    """Per axis ``{rms_<unit>, max_abs_<unit>}`` of (n, k) ``values`` (0 when empty)."""
+    return {axis: {f"rms_{unit}": float(math.sqrt(np.mean(values[:, i] ** 2))) if len(values) else 0.0,
+                   f"max_abs_{unit}": float(np.max(np.abs(values[:, i]))) if len(values) else 0.0}
+            for i, axis in enumerate(axes)}
+
+
 @dataclass(frozen=True)
 class EstimatorCorrection:
     """``c(t)`` of one window on a time grid.
@@ -54,10 +68,7 @@ class EstimatorCorrection:
 
     def summary(self) -> dict:
         """Per axis ``{rms_deg, max_abs_deg}``."""
-        deg = np.degrees(self.euler_rad)
-        return {axis: {"rms_deg": float(math.sqrt(np.mean(deg[:, i] ** 2))) if len(deg) else 0.0,
-                       "max_abs_deg": float(np.max(np.abs(deg[:, i]))) if len(deg) else 0.0}
-                for i, axis in enumerate(AXES)}
+        return axis_summary(np.degrees(self.euler_rad), AXES, "deg")
 
 
 def estimator_correction(rec: RecordedSignals, time_s: np.ndarray) -> EstimatorCorrection:
@@ -73,7 +84,5 @@ def estimator_correction(rec: RecordedSignals, time_s: np.ndarray) -> EstimatorC
     time_s = np.asarray(time_s, dtype=np.float64)
     euler = np.column_stack([rec.attitude.at(time_s, i) for i in range(3)])
     body = np.column_stack([rec.rates.at(time_s, i) for i in range(3)])
-    rates = euler_rates(euler[:, 0], euler[:, 1], body)
-    steps = np.diff(time_s)[:, None] * 0.5 * (rates[1:] + rates[:-1])
-    integral = euler[0] + np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
-    return EstimatorCorrection(time_s, euler - integral)
+    return EstimatorCorrection(time_s, departure_from_integral(euler, euler_rates(euler[:, 0], euler[:, 1], body),
+                                                                 time_s))

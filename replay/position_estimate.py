@@ -26,11 +26,11 @@ On a log whose position is the integral of its velocity (a simulated log) ``c_p`
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from flightlog.replay.estimator import axis_summary, departure_from_integral
 from flightlog.replay.recorded import Channel
 
 AXES = ("north", "east", "down")
@@ -58,9 +58,7 @@ class PositionCorrection:
 
     def summary(self) -> dict:
         """Per axis ``{rms_m, max_abs_m}``."""
-        return {axis: {"rms_m": float(math.sqrt(np.mean(self.ned_m[:, i] ** 2))) if len(self.ned_m) else 0.0,
-                       "max_abs_m": float(np.max(np.abs(self.ned_m[:, i]))) if len(self.ned_m) else 0.0}
-                for i, axis in enumerate(AXES)}
+        return axis_summary(self.ned_m, AXES, "m")
 
 
 def position_correction(position_ned: np.ndarray, velocity: Channel, time_s: np.ndarray) -> PositionCorrection:
@@ -78,6 +76,4 @@ def position_correction(position_ned: np.ndarray, velocity: Channel, time_s: np.
     time_s = np.asarray(time_s, dtype=np.float64)
     position_ned = np.asarray(position_ned, dtype=np.float64)
     vel = np.column_stack([velocity.at(time_s, i) for i in range(3)])
-    steps = np.diff(time_s)[:, None] * 0.5 * (vel[1:] + vel[:-1])
-    integral = position_ned[0] + np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
-    return PositionCorrection(time_s, position_ned - integral)
+    return PositionCorrection(time_s, departure_from_integral(position_ned, vel, time_s))
