@@ -145,6 +145,13 @@ def first_column(frame: pd.DataFrame, *names: str) -> str | None:
 _NUMBERED = re.compile(r"^(?P<base>[A-Z]+?)(?P<n>[2-9])$")
 
 
+def instance_numbers(frame: pd.DataFrame, column: str) -> np.ndarray:
+    """The sensor instance of each row (float; rows without one -- a log that joins the
+    per-instance layout with the single-instance one, NaN there -- are instance 0)."""
+    inst = pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=float)
+    return np.where(np.isfinite(inst), inst, 0.0)
+
+
 def instance_frames(log: FlightLog, name: str, instance_column: str | None) -> dict[int, pd.DataFrame]:
     """Sensor instance -> rows, for a message logged per instance.
 
@@ -158,8 +165,7 @@ def instance_frames(log: FlightLog, name: str, instance_column: str | None) -> d
     frame = frame_of(log, name)
     if frame is not None:
         if instance_column and instance_column in frame.columns:
-            inst = pd.to_numeric(frame[instance_column], errors="coerce").to_numpy(dtype=float)
-            inst = np.where(np.isfinite(inst), inst, 0.0)
+            inst = instance_numbers(frame, instance_column)
             for value in np.unique(inst):
                 out[int(value)] = frame.loc[inst == value]
         else:

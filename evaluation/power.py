@@ -303,8 +303,8 @@ def battery(log: FlightLog, start_s: float, end_s: float, *, liftoff_s: float | 
             resting = float(np.median(rv[quiet])) if quiet.sum() >= 3 else None
         vl = v[loaded]
         sustained = sustained_t = None
-        if np.isfinite(vl).any():
-            smooth = _rolling_median(t[loaded], vl, params.hold_s)
+        smooth = _rolling_median(t[loaded], vl, params.hold_s) if np.isfinite(vl).any() else None
+        if smooth is not None and np.isfinite(smooth).any():  # (a rolling median over NaN-only stretches is NaN)
             k = int(np.nanargmin(smooth))
             sustained, sustained_t = float(smooth[k]), float(t[loaded][k])
         loaded_median = float(np.nanmedian(vl)) if np.isfinite(vl).any() else None

@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from flightlog.evaluation.logseries import (clean_dict, first_column, frame_of, logged_rate_hz, percentile_or_nan,
-                                            rows_between, values)
+from flightlog.evaluation.logseries import (clean_dict, first_column, frame_of, instance_numbers, logged_rate_hz,
+                                            percentile_or_nan, rows_between, values)
 from flightlog.log import FlightLog
 
 AXES = ("x", "y", "z")
@@ -217,7 +217,7 @@ def vibration(log: FlightLog, start_s: float, end_s: float, *, percentile: float
                              note=f"no {name} record between {start_s:.1f} and {end_s:.1f} s")
         levels, clips, series = [], [], []
         if inst_col:
-            inst = rows[inst_col].to_numpy()
+            inst = instance_numbers(rows, inst_col)
             for imu in np.unique(inst).tolist():
                 part = rows.loc[inst == imu]
                 x, y, z = values(part, cx), values(part, cy), values(part, cz)

@@ -330,3 +330,30 @@ def test_instance_rows_of_a_log_joining_both_layouts_keep_every_row():
     assert sorted(out) == [0, 1]
     assert out[0]["GyrX"].tolist() == [0.0, 2.0, 4.0, 5.0] and out[1]["GyrX"].tolist() == [1.0, 3.0]
     assert sum(len(f) for f in out.values()) == len(imu)
+
+
+def test_vibration_levels_of_a_log_joining_both_layouts():
+    """VIBE rows with and without the IMU column (fuzz: concat_other on Erle-Brain3 raised "cannot
+    convert float NaN to integer"): the rows without an instance are IMU 0's, and nothing raises."""
+    import pandas as pd
+
+    from flightlog.evaluation.vibration import vibration
+
+    vibe = pd.DataFrame({"time_s": np.arange(8.0), "VibeX": np.arange(8.0), "VibeY": 1.0, "VibeZ": 2.0,
+                         "Clip": 0.0, "IMU": [0.0, 1.0, 0.0, 1.0, np.nan, np.nan, np.nan, np.nan]})
+    vib = vibration({"VIBE": vibe}, 0.0, 7.0)
+    assert [lvl.imu for lvl in vib.levels] == [0, 1]
+
+
+def test_battery_with_voltage_too_sparse_for_its_rolling_median():
+    """BAT with a finite voltage in one row of twenty (a joined log's other layout leaves it NaN):
+    no sustained minimum can be formed, and the battery is still reported (fuzz: All-NaN slice)."""
+    import pandas as pd
+
+    from flightlog.evaluation.power import battery
+
+    t = np.arange(0.0, 100.0, 0.1)
+    volt = np.where(np.arange(t.size) % 20 == 0, 12.0, np.nan)
+    bat = pd.DataFrame({"time_s": t, "Volt": volt, "Curr": np.where(np.isfinite(volt), 10.0, np.nan)})
+    (b,) = battery({"BAT": bat}, 0.0, 100.0)
+    assert b.sustained_min_v is None and b.loaded_median_v == pytest.approx(12.0)
