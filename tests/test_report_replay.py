@@ -207,3 +207,14 @@ def test_a_ratio_of_numerical_noise_is_not_shown(inputs):
     assert "yaw (no self-replay ratio on this axis)" in html
     assert not support_of(result).supported(1, "yaw") and support_of(result).supported(1, "roll")
 
+
+
+def test_the_replay_section_names_the_estimates_the_controllers_measured(inputs):
+    """The report says which attitude (and in full mode which position) every run's controllers
+    measured, as the replay text and JSON do."""
+    log, inp = inputs
+    html = _html(log, inp)
+    lines = re.findall(r'<p class="hint replay-estimate-model">([^<]*)</p>', html)
+    estimates = inp.replay.estimator_summary()
+    assert inp.replay.mode == "full"
+    assert lines == [f"Attitude: {estimates['model']}.", f"Position: {estimates['position']['model']}."]

@@ -50,7 +50,7 @@ def _empty(requested: bool, notes: list[str]) -> dict:
     return {"requested": requested, "lead": "", "notes": notes, "remarks": [],
             "explain": {"available": False, "note": "", "words": RATIO_WORDS, "goal": RATIO_GOAL, "flights": []},
             "vehicle": {"rows": [], "lines": [], "title": "", "note": ""},
-            "disturbance": {"available": False, "reason": "", "method": "", "rows": [], "extra": ""},
+            "disturbance": {"available": False, "reason": "", "method": "", "rows": [], "extra": "", "models": []},
             "counterfactual": {"flights": [], "warnings": [], "runs": []},
             "comparisons": [], "figures": []}
 
@@ -181,9 +181,15 @@ def disturbance_block(result) -> dict:
     rows = [{"axis": axis, "label": _label(axis), "rms": finite(s.get("rms")), "mean": finite(s.get("mean")),
              "p95_abs": finite(s.get("p95_abs")), "unit": s.get("unit", "")}
             for axis, s in (summary.get("summary") or {}).items()]
+    models = []
+    if result.corrections:
+        estimates = result.estimator_summary()
+        models.append(f"Attitude: {estimates['model']}.")
+        if "position" in estimates:
+            models.append(f"Position: {estimates['position']['model']}.")
     return {"available": bool(summary.get("available")), "reason": str(summary.get("reason") or ""),
             "method": str(summary.get("method") or ""), "rows": rows, "extra": extra,
-            "windows": len(summary.get("windows") or ())}
+            "windows": len(summary.get("windows") or ()), "models": models}
 
 
 def counterfactual_block(result, support: Support) -> dict:
