@@ -36,6 +36,7 @@ from flightlog.replay.controllers.base import (
     O_AD_T, O_AN_T, O_OUT_PITCH, O_OUT_ROLL, O_OUT_YAW, O_PITCH_D, O_RATE_P_D,
     O_RATE_R_D, O_ROLL_D, O_THROTTLE, O_VD_T, O_VN_T, O_YAW_D, R_AN, R_PN, R_VN,
 )
+from flightlog.replay.kernels import lowpass2_step
 from flightlog.replay.plant import S_PN, S_ROLL, S_ROLL_RATE, S_VN
 from flightlog.replay.simulate import SENSED_SIZE, Reference, SimulationResult
 from flightlog.replay.vehicle import AP_FRAME_IDS, GRAVITY_MPS2
@@ -310,3 +311,32 @@ def virtual_source(label: str) -> SourceInfo:
 
 def finite_or_none(value: float) -> float | None:
     return value if value is not None and math.isfinite(value) else None
+
+
+#: the AHRS an ArduPilot-style log names in ATT.AEKF (3: EKF3), so the replay treats it as a real log
+AEKF_EKF3 = 3
+#: the messages a simulated log records at the logging rate (thinned by :func:`ardupilot_style_frames`)
+STATE_MESSAGES = ("ATT", "RATE", "CTUN", "RCOU", "PSCN", "PSCE", "PSCD")
+
+
+def ardupilot_style_frames(frames: dict[str, pd.DataFrame], log_rate_hz: float) -> dict[str, pd.DataFrame]:
+    """A simulated log recorded at every simulation step, logged as ArduPilot logs: RATE's body
+    rates are the gyro after INS_GYRO_FILTER's two-pole low-pass (the signal the rate loop read,
+    :func:`~flightlog.replay.kernels.lowpass2_step` at the log's INS_GYRO_FILTER, at the recording's
+    rate), the state messages thinned to ``log_rate_hz``, and ATT.AEKF an EKF's (so the replay
+    cannot tell the log from a real one). Known truth for the replay of real logs."""
+    out = dict(frames)
+    parm = out["PARM"]
+    cutoff = float(parm.loc[parm["Name"] == "INS_GYRO_FILTER", "Value"].iloc[0])
+    rate = out["RATE"].copy()
+    dt = float(np.median(np.diff(rate["TimeUS"].to_numpy()))) * 1e-6
+    for col in ("R", "P", "Y"):
+        mem = np.zeros(2)
+        rate[col] = [lowpass2_step(mem, 0, float(v), cutoff, dt, k == 0) for k, v in enumerate(rate[col].to_numpy())]
+    out["RATE"] = rate
+    step = max(1, int(round(1.0 / (log_rate_hz * dt))))
+    for name in STATE_MESSAGES:
+        if name in out:
+            out[name] = out[name].iloc[::step].reset_index(drop=True)
+    out["ATT"] = out["ATT"].assign(AEKF=np.uint8(AEKF_EKF3))
+    return out

@@ -25,6 +25,7 @@ from flightlog.replay.kernels import lowpass2_delay_s, lowpass2_step, shape_angl
 from flightlog.replay.log_replay import replay_log
 from flightlog.replay.mission import fly
 from flightlog.replay.estimator import estimator_correction
+from flightlog.replay.frames import ardupilot_style_frames
 from flightlog.replay.recorded import Channel, RecordedSignals, recorded_signals
 from flightlog.replay.reconstruct import reconstruct, rotor_accelerations
 from flightlog.replay.scenarios import outdoor_wind
@@ -211,25 +212,13 @@ def test_lowpass2_delay_is_the_filters_lag_on_a_ramp():
 
 
 def _ardupilot_style_log(path, log_rate_hz: float = 50.0):
-    """The known-truth flight logged as ArduPilot logs it: RATE's body rates are the gyro after
-    INS_GYRO_FILTER (the signal the rate loop read), not the plant's rates, and ATT's AHRS is an
-    EKF (so the replay cannot tell it from a real log)."""
+    """The known-truth flight logged as ArduPilot logs it (``frames.ardupilot_style_frames``: RATE's
+    body rates the gyro after INS_GYRO_FILTER, ATT.AEKF an EKF's)."""
     mission = fly(outdoor_wind(240.0, vehicle=VEHICLE, disturbances=DISTURBANCE), "as_flown", seed=SEED,
                   log_rate_hz=400.0)
-    frames = dict(mission.frames)
-    parm = frames["PARM"]
+    parm = mission.frames["PARM"]
     cutoff = float(parm.loc[parm["Name"] == "INS_GYRO_FILTER", "Value"].iloc[0])
-    rate = frames["RATE"].copy()
-    dt = float(np.median(np.diff(rate["TimeUS"].to_numpy()))) * 1e-6
-    for col in ("R", "P", "Y"):
-        mem = np.zeros(2)
-        rate[col] = [lowpass2_step(mem, 0, float(v), cutoff, dt, k == 0) for k, v in enumerate(rate[col].to_numpy())]
-    frames["RATE"] = rate
-    step = int(round(400.0 / log_rate_hz))
-    for name in ("ATT", "RATE", "CTUN", "RCOU", "PSCN", "PSCE", "PSCD"):
-        frames[name] = frames[name].iloc[::step].reset_index(drop=True)
-    frames["ATT"] = frames["ATT"].assign(AEKF=np.uint8(3))
-    write_dataflash(path, frames)
+    write_dataflash(path, ardupilot_style_frames(mission.frames, log_rate_hz))
     return flightlog.read(path), cutoff
 
 
