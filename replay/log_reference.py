@@ -32,11 +32,13 @@ from flightlog.evaluation.phases import Flight
 from flightlog.ardupilot import NAVIGATION_MODES
 from flightlog.evaluation.signals import SignalPair, mode_mask, signal_pairs, wrap_deg
 from flightlog.log import FlightLog
-from flightlog.replay.ardupilot_gains import generation_of
+from flightlog.replay.ardupilot_gains import AsFlownGains, generation_of
+from flightlog.replay.controllers.as_flown import ACCEL_Z_MPS2
 from flightlog.replay.controllers.base import (
     MODE_ATTITUDE, MODE_POSITION, R_AN, R_MODE, R_PITCH, R_PN, R_ROLL, R_ROLL_RATE, R_SIZE, R_THROTTLE, R_VN,
     R_YAW, THROTTLE_CUT,
 )
+from flightlog.replay.kernels import sqrt_controller
 from flightlog.replay.plant import S_ROLL_RATE, PlantOptions, initial_state
 from flightlog.replay.reconstruct import euler_rates
 from flightlog.replay.recorded import RecordedSignals, gap_free_spans
@@ -308,8 +310,84 @@ def target_offset_rates(log: FlightLog, letter: str) -> tuple[np.ndarray, np.nda
     return t, vel, np.gradient(vel, t)
 
 
+#: NTUN (3.x) logs positions and velocities in cm and cm/s; CTUN.DCRt is cm/s
+NTUN_SCALE = 0.01
+#: a desired velocity recovered from a 3.x log is kept only where it agrees with the derivative
+#: of the logged target to this fraction of its rms (else the log's columns are not the 3.x
+#: position controller's, and the smoothed derivative is used)
+DESIRED_VELOCITY_TOLERANCE = 0.25
+
+
+def _logged_samples(log: FlightLog, message: str, cols: Sequence[str]) -> tuple[np.ndarray, np.ndarray] | None:
+    frame = log.messages.get(message)
+    if frame is None or "time_s" not in frame.columns or any(c not in frame.columns for c in cols):
+        return None
+    t = frame["time_s"].to_numpy(dtype=np.float64)
+    v = np.column_stack([frame[c].to_numpy(dtype=np.float64) for c in cols])
+    ok = np.isfinite(t) & np.all(np.isfinite(v), axis=1)
+    t, idx = np.unique(t[ok], return_index=True)
+    return (t, v[ok][idx]) if len(t) >= 5 else None
+
+
+def desired_velocity(t: np.ndarray, target: np.ndarray, actual: np.ndarray, vel_target: np.ndarray,
+                     p: float, accel_limit: float) -> tuple[np.ndarray, np.ndarray]:
+    """(the desired velocity (n, k) a 3.x position controller moved its target with, the target's
+    own derivative (n, k)) from its logged target, position and velocity target:
+    ``vel_target - sqrt_controller(|target - actual|)`` along the error (``pos_to_rate_xy`` /
+    ``pos_to_rate_z``: the velocity target is the square-root controller on the position error
+    plus the desired velocity, and ``pos_target += vel_desired dt``, so the two agree where the
+    columns are that controller's: :func:`fits`)."""
+    err = target - actual
+    dist = np.sqrt(np.sum(err * err, axis=1))
+    corr = np.array([sqrt_controller(float(d), p, accel_limit, 0.0) for d in dist])
+    k = np.where(dist > 1e-9, corr / np.maximum(dist, 1e-9), p)
+    derivative = np.column_stack([np.gradient(target[:, i], t) for i in range(target.shape[1])])
+    return vel_target - k[:, None] * err, derivative
+
+
+def fits(t: np.ndarray, desired: np.ndarray, derivative: np.ndarray, start_s: float, end_s: float) -> float | None:
+    """The rms distance (m/s) of ``desired`` from ``derivative`` over ``[start_s, end_s]`` where it is
+    within :data:`DESIRED_VELOCITY_TOLERANCE` of the desired velocity's rms there, else None."""
+    inside = (t >= start_s) & (t <= end_s)
+    if inside.sum() < 5:
+        return None
+    d, g = desired[inside], derivative[inside]
+    spread = float(np.sqrt(np.mean(d ** 2)))
+    miss = float(np.sqrt(np.mean((d - g) ** 2)))
+    return miss if miss <= DESIRED_VELOCITY_TOLERANCE * max(spread, 1e-6) else None
+
+
+def ntun_desired_velocity(log: FlightLog, posxy_p: float, accel_xy_mps2: float
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(time_s, desired, derivative), each (n, 2) north/east m/s: a 3.x log's desired horizontal
+    velocity -- the feed-forward its position target moves with -- from NTUN's target
+    (DPosX/Y), position (PosX/Y) and velocity target (DVelX/Y), by :func:`desired_velocity` with
+    POS_XY_P, and the target's derivative; None without them. On ``dronekitla`` the two agree to
+    0.09 m/s rms against 3.4 m/s of motion, where a 1 s smoothed derivative is 1.0 m/s off."""
+    found = _logged_samples(log, "NTUN", ("DPosX", "DPosY", "PosX", "PosY", "DVelX", "DVelY"))
+    if found is None:
+        return None
+    t, v = found
+    v = v * NTUN_SCALE
+    return (t, *desired_velocity(t, v[:, 0:2], v[:, 2:4], v[:, 4:6], posxy_p, accel_xy_mps2))
+
+
+def ctun_desired_climb(log: FlightLog, posz_p: float, accel_z_mps2: float
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(time_s, desired, derivative), each (n, 1) m/s up: a 3.x log's desired climb rate from
+    CTUN's altitude target (DAlt, m), altitude (Alt, m) and climb-rate target (DCRt, cm/s), by
+    :func:`desired_velocity` with POS_Z_P; None without them (``dronekitla``: 0.007 m/s rms from
+    d(DAlt)/dt in flight against 0.41 m/s, where a 1 s smoothed derivative is 0.19 m/s off)."""
+    found = _logged_samples(log, "CTUN", ("DAlt", "Alt", "DCRt"))
+    if found is None:
+        return None
+    t, v = found
+    return (t, *desired_velocity(t, v[:, 0:1], v[:, 1:2], v[:, 2:3] * NTUN_SCALE, posz_p, accel_z_mps2))
+
+
 def _feedforward(log: FlightLog, t_grid: np.ndarray, pos: np.ndarray, letter: str, dt_s: float,
-                 sources: dict) -> tuple[np.ndarray, np.ndarray]:
+                 sources: dict, desired: tuple[np.ndarray, np.ndarray, str] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """Velocity and acceleration feed-forward: PSC DV*/DA* when logged (plus the target offset's
     rates where DP* and TP* are both logged, :func:`target_offset_rates`), else derivatives of the smoothed target (NED
     signs as ``pos``)."""
@@ -325,6 +403,11 @@ def _feedforward(log: FlightLog, t_grid: np.ndarray, pos: np.ndarray, letter: st
             acc = acc + np.interp(t_grid, t, o_acc)
             sources[f"feedforward_{letter}"] += f" + the target offset's rates (d(TP{letter})/dt - DV{letter})"
         return vel, acc
+    if desired is not None:  # (time_s, NED velocity on this axis, how): the 3.x desired velocity
+        t, velocity, how = desired
+        vel = np.interp(t_grid, t, velocity)
+        sources[f"feedforward_{letter}"] = how + "; acceleration its smoothed derivative"
+        return vel, _derivative(vel, dt_s, FF_SMOOTH_S)
     vel = _derivative(pos, dt_s, FF_SMOOTH_S)
     sources[f"feedforward_{letter}"] = "derivatives of the smoothed target"
     return vel, _derivative(vel, dt_s, FF_SMOOTH_S)
@@ -437,17 +520,35 @@ def _attitude_channels(values: np.ndarray, pairs: dict, t_grid: np.ndarray, dt_s
 
 
 def _position_channels(log: FlightLog, values: np.ndarray, plan: ReplayPlan, t_grid: np.ndarray, dt_s: float,
-                       sources: dict) -> tuple[float, float, float]:
-    """Position targets and feed-forward (NED); returns the recorded position at the start (NED)."""
-    start = float(t_grid[0])
+                       sources: dict, gains: AsFlownGains | None = None) -> tuple[float, float, float]:
+    """Position targets and feed-forward (NED); returns the recorded position at the start (NED).
+    ``gains``: the position controller's (POS_XY_P, POS_Z_P, acceleration limits) for the 3.x
+    desired velocities from NTUN and CTUN (:func:`ntun_desired_velocity`,
+    :func:`ctun_desired_climb`), used in a window only where they fit (:func:`fits`)."""
+    start, end = float(t_grid[0]), float(t_grid[-1])
     pos0 = []
+    desired: dict[int, tuple[np.ndarray, np.ndarray, str] | None] = {0: None, 1: None, 2: None}
+    if gains is not None and plan.pairs["x"].spec.desired.startswith("NTUN"):
+        found = ntun_desired_velocity(log, gains.posxy_p, gains.accel_xy_mps2)
+        miss = fits(*found, start, end) if found is not None else None
+        if miss is not None:
+            how = (f"NTUN.DVelX/Y - sqrt_controller(DPos - Pos) (the 3.x desired velocity; {miss:.2f} m/s rms "
+                   "from d(DPos)/dt in the window)")
+            desired[0] = (found[0], found[1][:, 0], how)
+            desired[1] = (found[0], found[1][:, 1], how)
+    if gains is not None and plan.pairs[plan.vertical].spec.desired == "CTUN.DAlt":
+        found = ctun_desired_climb(log, gains.posz_p, ACCEL_Z_MPS2)
+        miss = fits(*found, start, end) if found is not None else None
+        if miss is not None:
+            desired[2] = (found[0], -found[1][:, 0], f"CTUN.DCRt - sqrt_controller(DAlt - Alt) (the 3.x desired "
+                                                      f"climb rate; {miss:.3f} m/s rms from d(DAlt)/dt in the window)")
     for axis, col, letter in (("x", 0, "N"), ("y", 1, "E"), (plan.vertical, 2, "D")):
         t, des, act = finite_samples(plan.pairs[axis])
         sign = -1.0 if col == 2 else 1.0  # heights are up-positive
         values[:, R_PN + col] = sign * _on_grid(t_grid, t, des)
         pos0.append(sign * float(_actual_at(start, t, act, des)))
         sources["z" if col == 2 else axis] = plan.pairs[axis].spec.desired
-        vel, acc = _feedforward(log, t_grid, values[:, R_PN + col], letter, dt_s, sources)
+        vel, acc = _feedforward(log, t_grid, values[:, R_PN + col], letter, dt_s, sources, desired[col])
         values[:, R_VN + col] = vel
         values[:, R_AN + col] = acc
     return pos0[0], pos0[1], pos0[2]
@@ -464,8 +565,9 @@ def recorded_position(plan: ReplayPlan, t_grid: np.ndarray) -> np.ndarray:
 
 
 def window_reference(log: FlightLog, plan: ReplayPlan, window: ReplayWindow, rec: RecordedSignals,
-                     vehicle: VehicleParams, dt_s: float) -> LogReference:
-    """The reference of one window and the recorded state at its start (module docstring)."""
+                     vehicle: VehicleParams, dt_s: float, gains: AsFlownGains | None = None) -> LogReference:
+    """The reference of one window and the recorded state at its start (module docstring);
+    ``gains``: the log's as-flown gains (the 3.x NTUN feed-forward needs the position P)."""
     notes: list[str] = []
     sources: dict = {}
     start, end = window.start_s, window.end_s
@@ -491,7 +593,7 @@ def window_reference(log: FlightLog, plan: ReplayPlan, window: ReplayWindow, rec
         sources["throttle"] = "hover thrust (assumed)"
     if plan.mode == "full":
         values[:, R_MODE] = MODE_POSITION
-        pos0 = _position_channels(log, values, plan, t_grid, dt_s, sources)
+        pos0 = _position_channels(log, values, plan, t_grid, dt_s, sources, gains)
     else:
         values[:, R_MODE] = MODE_ATTITUDE
         pos0 = (0.0, 0.0, -100.0)

@@ -674,7 +674,7 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
             by_flight.setdefault(w.flight, []).append((w.start_s, w.end_s))
         notes += hover_throttle_changes(rec, by_flight)
     plant = _plant_of(known) if known is not None else _identified_plant(ident)
-    refs = tuple(window_reference(log, plan, w, vrec, plant.vehicle, dt_s) for w in windows)
+    refs = tuple(window_reference(log, plan, w, vrec, plant.vehicle, dt_s, gains) for w in windows)
     for ref in refs:
         notes += [n for n in ref.notes if n not in notes]
 

@@ -147,3 +147,27 @@ def test_navigation_correction_is_zero_on_a_simulated_log(fast_log):
     doc = with_c.to_dict()["estimator"]
     assert doc["position"]["model"].startswith("navigation-correction model")
     assert "position" not in without.to_dict()["estimator"]
+
+
+def test_the_3x_desired_velocity_comes_back_from_the_logged_velocity_target():
+    """A 3.x position controller logged at 10 Hz: the target moves with a known desired velocity,
+    the vehicle lags it, and the logged velocity target is the square-root controller on the error
+    plus the desired velocity. ``desired_velocity`` gives the desired velocity back exactly, and it
+    fits the target's derivative; a velocity target that is not that controller's does not fit."""
+    from flightlog.replay.kernels import sqrt_controller
+    from flightlog.replay.log_reference import desired_velocity, fits
+
+    t = np.arange(0.0, 60.0, 0.1)
+    vel_desired = np.column_stack([2.0 * np.sin(0.2 * t), 1.0 * np.cos(0.3 * t)])
+    target = np.column_stack([-10.0 * np.cos(0.2 * t), np.sin(0.3 * t) / 0.3])
+    actual = target - np.column_stack([0.5 * np.sin(0.5 * t), 0.3 * np.cos(0.4 * t)])
+    err = target - actual
+    dist = np.hypot(err[:, 0], err[:, 1])
+    scale = np.array([sqrt_controller(float(d), 1.0, 5.0, 0.0) for d in dist]) / dist
+    vel_target = scale[:, None] * err + vel_desired
+    desired, derivative = desired_velocity(t, target, actual, vel_target, 1.0, 5.0)
+    assert np.allclose(desired, vel_desired, atol=1e-9)
+    miss = fits(t, desired, derivative, 5.0, 55.0)
+    assert miss is not None and miss < 0.02  # the 10 Hz central difference of the target
+    other, derivative = desired_velocity(t, target, actual, np.zeros_like(vel_target), 1.0, 5.0)
+    assert fits(t, other, derivative, 5.0, 55.0) is None

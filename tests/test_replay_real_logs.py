@@ -128,14 +128,15 @@ def test_median_self_replay_ratio_over_the_real_flights(self_replays):
 
 
 def test_median_full_self_replay_ratio_where_position_targets_exist():
-    """Full mode on the 4 flights with position and height targets, with the navigation-correction
+    """Full mode on the 4 flights with position and height targets. With the navigation-correction
     model (the default: the controllers measure the simulated position plus the logged position
-    less the integral of the logged velocity, as the estimator model does for the attitude):
-    measured medians roll 1.53, pitch 1.02, x 0.38, y 0.31, alt 0.39 (without it 2.38 / 1.15 / 0.73
-    / 0.93 / 0.73; the lean angles come from the simulated position loop, whose errors add to the
-    attitude's, and these flights track attitude within tenths of a degree, so the baselines are
-    small) -- the goal (<= 0.3) is not met (docs/replay_real_logs.md). This guards what is
-    achieved."""
+    less the integral of the logged velocity, as the estimator model does for the attitude) and,
+    on 3.x logs, the desired velocities recovered from NTUN / CTUN (velocity target less the
+    square-root controller on the position error) as the feed-forward: measured medians x 0.25,
+    y 0.20, alt 0.19 -- the issue's goal (<= 0.3) for position and height -- and roll 1.31, pitch
+    0.85 (without the two: 2.38 / 1.15 / 0.73 / 0.93 / 0.73 roll / pitch / x / y / alt; the lean
+    angles come from the simulated position loop, and these flights track attitude within tenths
+    of a degree, so the attitude baselines are small; docs/replay_real_logs.md)."""
     ratios: dict[str, list[float]] = {axis: [] for axis in ("roll", "pitch", "x", "y", "alt")}
     for path in real_log_paths():
         log = read(path)
@@ -150,7 +151,7 @@ def test_median_full_self_replay_ratio_where_position_targets_exist():
                     ratios[axis].append(fid[axis]["ratio"])
     if not ratios["x"]:
         pytest.skip("no real logs with position targets and RATE")
-    bounds = {"roll": 1.7, "pitch": 1.15, "x": 0.45, "y": 0.40, "alt": 0.45}
+    bounds = {"roll": 1.45, "pitch": 0.95, "x": 0.30, "y": 0.30, "alt": 0.30}
     for axis, values in ratios.items():
         assert len(values) >= 3, axis
-        assert float(np.median(values)) < bounds[axis], (axis, sorted(values))
+        assert float(np.median(values)) <= bounds[axis], (axis, sorted(values))
