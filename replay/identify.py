@@ -42,6 +42,7 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 from scipy.signal import lfilter
 
+from flightlog.evaluation.flags import true_runs
 from flightlog.replay.ardupilot_gains import AsFlownGains
 from flightlog.replay.controllers.base import torque_per_unit_output
 from flightlog.replay.recorded import RecordedSignals, gap_free_spans
@@ -293,8 +294,7 @@ def hover_throttle_changes(rec: RecordedSignals, flights: Mapping[int, Sequence[
     hovers: dict[int, list[tuple[float, float, float]]] = {}
     for number, windows in flights.items():
         steady, values = _steady_hover(rec, windows)
-        edges = np.flatnonzero(np.diff(np.concatenate(([0], steady.astype(np.int8), [0]))))
-        for a, b in zip(edges[::2], edges[1::2] - 1):
+        for a, b in true_runs(steady):
             if t[b] - t[a] >= HOVER_SEGMENT_S:
                 hovers.setdefault(number, []).append((float(t[a]), float(t[b]), float(np.median(values[a:b + 1]))))
     notes = []

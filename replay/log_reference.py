@@ -270,17 +270,24 @@ def _derivative(values: np.ndarray, dt_s: float, smooth_s: float) -> np.ndarray:
     return np.gradient(smoothed, dt_s)
 
 
-def _column(log: FlightLog, message: str, column: str) -> tuple[np.ndarray, np.ndarray] | None:
+def _logged_samples(log: FlightLog, message: str, cols: Sequence[str], min_samples: int = 1
+                    ) -> tuple[np.ndarray, np.ndarray] | None:
+    """(time_s, (n, k) values) of ``message``'s ``cols`` on the rows where the time and every
+    column are finite, one row per time stamp (the first); None without the columns or with fewer
+    than ``min_samples`` such rows."""
     frame = log.messages.get(message)
-    if frame is None or column not in frame.columns or "time_s" not in frame.columns or not len(frame):
+    if frame is None or "time_s" not in frame.columns or any(c not in frame.columns for c in cols):
         return None
     t = frame["time_s"].to_numpy(dtype=np.float64)
-    v = frame[column].to_numpy(dtype=np.float64)
-    ok = np.isfinite(t) & np.isfinite(v)
-    if not ok.any():
-        return None
+    v = np.column_stack([frame[c].to_numpy(dtype=np.float64) for c in cols])
+    ok = np.isfinite(t) & np.all(np.isfinite(v), axis=1)
     t, idx = np.unique(t[ok], return_index=True)
-    return t, v[ok][idx]
+    return (t, v[ok][idx]) if len(t) >= max(1, min_samples) else None
+
+
+def _column(log: FlightLog, message: str, column: str) -> tuple[np.ndarray, np.ndarray] | None:
+    found = _logged_samples(log, message, (column,))
+    return (found[0], found[1][:, 0]) if found is not None else None
 
 
 def target_offset_rates(log: FlightLog, letter: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -296,16 +303,12 @@ def target_offset_rates(log: FlightLog, letter: str) -> tuple[np.ndarray, np.nda
     logged samples (TP* is continuous where DP* and the offset jump against each other when the
     offset is reset), its acceleration the derivative of that. Zero where DP* = TP*."""
     frame = log.messages.get(f"PSC{letter}")
-    names = (f"TP{letter}", f"DP{letter}", f"DV{letter}")
-    if frame is None or "time_s" not in frame.columns or any(n not in frame.columns for n in names):
+    if frame is None or f"DP{letter}" not in frame.columns:
         return None
-    t = frame["time_s"].to_numpy(dtype=np.float64)
-    tp, dv = (frame[n].to_numpy(dtype=np.float64) for n in (names[0], names[2]))
-    ok = np.isfinite(t) & np.isfinite(tp) & np.isfinite(dv)
-    t, idx = np.unique(t[ok], return_index=True)
-    if len(t) < 3:
+    found = _logged_samples(log, f"PSC{letter}", (f"TP{letter}", f"DV{letter}"), min_samples=3)
+    if found is None:
         return None
-    tp, dv = tp[ok][idx], dv[ok][idx]
+    t, (tp, dv) = found[0], found[1].T
     vel = np.gradient(tp, t) - dv
     return t, vel, np.gradient(vel, t)
 
@@ -316,17 +319,6 @@ NTUN_SCALE = 0.01
 #: of the logged target to this fraction of its rms (else the log's columns are not the 3.x
 #: position controller's, and the smoothed derivative is used)
 DESIRED_VELOCITY_TOLERANCE = 0.25
-
-
-def _logged_samples(log: FlightLog, message: str, cols: Sequence[str]) -> tuple[np.ndarray, np.ndarray] | None:
-    frame = log.messages.get(message)
-    if frame is None or "time_s" not in frame.columns or any(c not in frame.columns for c in cols):
-        return None
-    t = frame["time_s"].to_numpy(dtype=np.float64)
-    v = np.column_stack([frame[c].to_numpy(dtype=np.float64) for c in cols])
-    ok = np.isfinite(t) & np.all(np.isfinite(v), axis=1)
-    t, idx = np.unique(t[ok], return_index=True)
-    return (t, v[ok][idx]) if len(t) >= 5 else None
 
 
 def desired_velocity(t: np.ndarray, target: np.ndarray, actual: np.ndarray, vel_target: np.ndarray,
@@ -364,7 +356,7 @@ def ntun_desired_velocity(log: FlightLog, posxy_p: float, accel_xy_mps2: float
     (DPosX/Y), position (PosX/Y) and velocity target (DVelX/Y), by :func:`desired_velocity` with
     POS_XY_P, and the target's derivative; None without them. On ``dronekitla`` the two agree to
     0.09 m/s rms against 3.4 m/s of motion, where a 1 s smoothed derivative is 1.0 m/s off."""
-    found = _logged_samples(log, "NTUN", ("DPosX", "DPosY", "PosX", "PosY", "DVelX", "DVelY"))
+    found = _logged_samples(log, "NTUN", ("DPosX", "DPosY", "PosX", "PosY", "DVelX", "DVelY"), min_samples=5)
     if found is None:
         return None
     t, v = found
@@ -378,7 +370,7 @@ def ctun_desired_climb(log: FlightLog, posz_p: float, accel_z_mps2: float
     CTUN's altitude target (DAlt, m), altitude (Alt, m) and climb-rate target (DCRt, cm/s), by
     :func:`desired_velocity` with POS_Z_P; None without them (``dronekitla``: 0.007 m/s rms from
     d(DAlt)/dt in flight against 0.41 m/s, where a 1 s smoothed derivative is 0.19 m/s off)."""
-    found = _logged_samples(log, "CTUN", ("DAlt", "Alt", "DCRt"))
+    found = _logged_samples(log, "CTUN", ("DAlt", "Alt", "DCRt"), min_samples=5)
     if found is None:
         return None
     t, v = found
@@ -455,9 +447,7 @@ def lean_feedforward_off(log: FlightLog, t_grid: np.ndarray) -> np.ndarray:
     off = np.zeros(len(t_grid), dtype=bool)
     if log.vehicle not in ("copter", "unknown"):
         return off
-    fw = log.firmware
-    version = (fw.major, fw.minor) if fw is not None and getattr(fw, "major", None) is not None \
-        and getattr(fw, "minor", None) is not None else None
+    version = log.firmware.major_minor if log.firmware is not None else None
     if generation_of(log.params or {}, version) != "3.3":
         return off
     return mode_mask(log, t_grid, LEAN_TARGET_MODES)

@@ -221,18 +221,19 @@ class ReplayResult:
                 "summary": total.summary()}
 
     def estimator_summary(self) -> dict:
-        """Which attitude the controllers measured and the fidelity compares, with the correction's size."""
+        """Which attitude (and in full mode position) the controllers measured and the fidelity
+        compares, with each correction's size per window."""
+        def windows(corrections) -> list[dict]:
+            return [{"window_s": [float(c.time_s[0]), float(c.time_s[-1])], "summary": c.summary()}
+                    for c in corrections]
+
         if not self.corrections:
             doc = {"model": "none: the controllers measure the simulated attitude; fidelity compares it with ATT",
                    "windows": []}
         else:
-            doc = {"model": ESTIMATOR_MODEL,
-                   "windows": [{"window_s": [float(c.time_s[0]), float(c.time_s[-1])], "summary": c.summary()}
-                               for c in self.corrections]}
+            doc = {"model": ESTIMATOR_MODEL, "windows": windows(self.corrections)}
         if self.positions:
-            doc["position"] = {"model": NAVIGATION_MODEL,
-                               "windows": [{"window_s": [float(c.time_s[0]), float(c.time_s[-1])],
-                                            "summary": c.summary()} for c in self.positions]}
+            doc["position"] = {"model": NAVIGATION_MODEL, "windows": windows(self.positions)}
         return doc
 
     def to_dict(self) -> dict:

@@ -20,6 +20,7 @@ from typing import Sequence
 import numpy as np
 
 from flightlog.replay.controllers.base import M_SIZE
+from flightlog.replay.estimator import departure_from_integral
 from flightlog.replay.identify import AXES
 from flightlog.replay.plant import S_ROLL, S_ROLL_RATE
 from flightlog.replay.recorded import RecordedSignals
@@ -82,9 +83,7 @@ def kinematic_consistency(rec: RecordedSignals, windows: Sequence[tuple[float, f
         euler, rates = meas[:, S_ROLL:S_ROLL + 3], meas[:, S_ROLL_RATE:S_ROLL_RATE + 3]
         for start in range(0, len(grid) - 1, step):
             seg = slice(start, min(len(grid), start + step))
-            integral = euler[start] + np.concatenate([np.zeros((1, 3)), np.cumsum(
-                0.5 * (rates[seg][1:] + rates[seg][:-1]) * dt_s, axis=0)])
-            errors.append(np.degrees(integral - euler[seg]))
+            errors.append(-np.degrees(departure_from_integral(euler[seg], rates[seg], grid[seg])))
     err = np.concatenate(errors) if errors else np.zeros((0, 3))
     return {axis: axis_check(err[:, i], np.zeros(len(err)), baseline.get(axis, math.nan))
             for i, axis in enumerate(AXES)}
