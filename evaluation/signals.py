@@ -432,10 +432,7 @@ def spec_available(log: FlightLog, spec: PairSpec) -> bool:
 
 
 def _firmware_version(log: FlightLog) -> tuple[int, int] | None:
-    fw = log.firmware
-    if fw is None or fw.major is None or fw.minor is None:
-        return None
-    return (fw.major, fw.minor)
+    return log.firmware.major_minor if log.firmware is not None else None
 
 
 def column_scale(log: FlightLog, message: str, column: str) -> tuple[float, str] | None:

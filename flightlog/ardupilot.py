@@ -32,6 +32,11 @@ class Firmware:
     release_type: str = ""  # "dev" | "rc1" | "beta2" | "official" | ""
     git_hash: str = ""
 
+    @property
+    def major_minor(self) -> tuple[int, int] | None:
+        """(major, minor), or None when either is unknown."""
+        return (self.major, self.minor) if self.major is not None and self.minor is not None else None
+
     def to_dict(self) -> dict:
         return {
             "string": self.string,

@@ -351,7 +351,7 @@ class FlightLog:
 
     def _si_by_generation(self, name: str, column: str, values: np.ndarray) -> np.ndarray:
         fw = self.firmware
-        version = (fw.major, fw.minor) if fw is not None and fw.major is not None and fw.minor is not None else None
+        version = fw.major_minor if fw is not None else None
         row = generation_unit(version, name, column)
         if row is None:
             why = "firmware unknown" if version is None else f"not in the table for {version[0]}.{version[1]}"

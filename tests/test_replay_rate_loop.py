@@ -312,6 +312,7 @@ def test_3_3_position_modes_neither_shape_nor_feed_the_lean_angles_forward():
 def test_lean_feedforward_is_off_in_3_3_position_modes_only():
     from types import SimpleNamespace
 
+    from flightlog.ardupilot import Firmware
     from flightlog.log import ModeChange
     from flightlog.replay.log_reference import lean_feedforward_off
 
@@ -319,10 +320,10 @@ def test_lean_feedforward_is_off_in_3_3_position_modes_only():
              ModeChange(9.0, 16, "POSHOLD"))
     t = np.arange(1.0, 10.0, 0.01)
     log33 = SimpleNamespace(messages={}, modes=modes, vehicle="copter", params=PARAMS_3_3,
-                            firmware=SimpleNamespace(major=3, minor=3))
+                            firmware=Firmware("ArduCopter V3.3", "copter", "3.3", 3, 3))
     off = lean_feedforward_off(log33, t)
     assert off[(t >= 5.0) & (t < 8.0)].all() and off[t >= 9.0].all()
     assert not off[t < 5.0].any() and not off[(t >= 8.0) & (t < 9.0)].any()  # STABILIZE, ACRO keep theirs
     log34 = SimpleNamespace(messages={}, modes=modes, vehicle="copter", params=PARAMS_3_4,
-                            firmware=SimpleNamespace(major=3, minor=4))
+                            firmware=Firmware("ArduCopter V3.4", "copter", "3.4", 3, 4))
     assert not lean_feedforward_off(log34, t).any()  # 3.4 shapes every mode's lean angles
