@@ -343,6 +343,33 @@ def write_text_log(path, bin_path) -> Path:
     return Path(path)
 
 
+#: GPS week time (ms) the 3.0-style text logs start at
+GPS_WEEK_MS = 345_600_000
+
+
+def gps_timed_301_records(duration_s: float, arm_s: float, disarm_s: float, state, extra=None) -> list[str]:
+    """The records of an ArduCopter 3.0.1-style text log timed by GPS only: GPS at 5 Hz (GPS time
+    of week, relative and absolute altitude), EV 10 / 11 at ``arm_s`` / ``disarm_s``, and at 10 Hz
+    ATT and CTUN from ``state(t) -> (height m, climb cm/s, throttle out 0..1000)`` (ThrIn = ThrOut),
+    followed by ``extra(throttle)``'s lines when given (e.g. MOT records)."""
+    lines = []
+    for k in range(int(round(duration_s / 0.2))):
+        t = k * 0.2
+        if abs(t - arm_s) < 1e-9:
+            lines.append("EV, 10")
+        if abs(t - disarm_s) < 1e-9:
+            lines.append("EV, 11")
+        h = state(t)[0]
+        lines.append(f"GPS, 3, {GPS_WEEK_MS + int(round(t * 1000))}, 9, 1.2, 47.1, 8.5, {h:.2f}, {500 + h:.2f}, 0.1, 0.0")
+        for sub in (0.0, 0.1):
+            h, climb, thr = state(t + sub)
+            lines.append("ATT, 0, 0.5, 0, -0.3, 0, 90")
+            lines.append(f"CTUN, {thr:.0f}, 0, {h:.2f}, 0, 0, 0, {climb:.0f}, {thr:.0f}, 0")
+            if extra is not None:
+                lines.extend(extra(thr))
+    return lines
+
+
 def write_synthetic_tlog(path, *, duration_s: float = 40.0, rate_hz: float = 5.0, seed: int = 0) -> Path:
     """A MAVLink 2 telemetry log of one armed flight (pymavlink's encoder), known truth:
     armed from 5 s to ``duration_s + 12`` s since boot, climbing to 5 m after liftoff at 7 s;

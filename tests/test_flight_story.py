@@ -22,6 +22,8 @@ from flightlog.evaluation.signals import SignalParameters, extract, pair_flags, 
 from flightlog.log import ArmingChange, Event, FlightLog, MessageFormat, ModeChange, SourceInfo
 from flightlog.timegaps import isolated_stamps
 
+from helpers import gps_timed_301_records
+
 DT = 0.1
 EV_NAMES = {10: "ARMED", 11: "DISARMED", 18: "LAND_COMPLETE", 28: "NOT_LANDED"}
 
@@ -313,21 +315,10 @@ def write_301_text_log(path):
              "FMT, 4, 21, CTUN, hcefchhhh, ThrIn,SonAlt,BarAlt,WPAlt,NavThr,AngBst,CRate,ThrOut,DCRate",
              "FMT, 10, 4, EV, B, Id",
              "FMT, 11, 5, MODE, Mh, Mode,ThrCrs"]
-    week_ms = 345_600_000
     height = ramp((0, 0), (30, 0), (60, 42), (150, 42), (185, 0), (200, 0))
     lines.append("MODE, STABILIZE, 0")
-    for k in range(0, 1000):
-        t = k * 0.2
-        if abs(t - 20.0) < 1e-9:
-            lines.append("EV, 10")
-        if abs(t - 190.0) < 1e-9:
-            lines.append("EV, 11")
-        lines.append(f"GPS, 3, {week_ms + int(round(t * 1000))}, 9, 1.2, 47.1, 8.5, {height(t):.2f}, "
-                     f"{500 + height(t):.2f}, 0.1, 0.0")
-        for sub in (0.0, 0.1):
-            thr = 450 if 30.0 <= t + sub < 185.0 else 0
-            lines.append(f"ATT, 0, 0.5, 0, -0.3, 0, 90")
-            lines.append(f"CTUN, {thr}, 0, {height(t + sub):.2f}, 0, 0, 0, 0, {thr}, 0")
+    lines += gps_timed_301_records(200.0, 20.0, 190.0,
+                                   lambda t: (height(t), 0.0, 450.0 if 30.0 <= t < 185.0 else 0.0))
     path.write_text("\r\n".join(lines) + "\r\n")
     return path
 

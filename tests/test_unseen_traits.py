@@ -17,7 +17,7 @@ from flightlog.ardupilot import heli_evidence as param_evidence
 from flightlog.ardupilot import log_heli_evidence
 from flightlog.evaluation.phases import segment_log
 from flightlog.formats.dataflash_writer import write_dataflash
-from helpers import quad_frames
+from helpers import gps_timed_301_records, quad_frames
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -151,8 +151,6 @@ def _timed_301_log(path: Path, mot_columns: int = 4, mot_rows: bool = False) -> 
              "FMT, 12, 5, MODE, Mh, Mode,ThrCrs",
              "PARM, THR_MAX, 1000.000000", "PARM, TRIM_THROTTLE, 780.000000", "PARM, RC3_MIN, 1100.000000",
              "PARM, RC3_MAX, 1900.000000", "PARM, FRAME, 1.000000", "MODE, STABILIZE, 0"]
-    week_ms = 345_600_000
-
     def state(t: float) -> tuple[float, float, float]:
         """(height m, climb cm/s, throttle out 0..1000)"""
         if t < 20.0:
@@ -165,21 +163,11 @@ def _timed_301_log(path: Path, mot_columns: int = 4, mot_rows: bool = False) -> 
             return 6.0 - 0.5 * (t - 60.0), -50.0, 1000.0
         return 0.0, 0.0, 100.0 if t < 80.0 else 0.0
 
-    for k in range(0, 450):
-        t = k * 0.2
-        if abs(t - 10.0) < 1e-9:
-            lines.append("EV, 10")
-        if abs(t - 80.0) < 1e-9:
-            lines.append("EV, 11")
-        lines.append(f"GPS, 3, {week_ms + int(round(t * 1000))}, 9, 1.2, 47.1, 8.5, {state(t)[0]:.2f}, "
-                     f"{500 + state(t)[0]:.2f}, 0.1, 0.0")
-        for sub in (0.0, 0.1):
-            h, climb, thr = state(t + sub)
-            lines.append("ATT, 0, 0.5, 0, -0.3, 0, 90")
-            lines.append(f"CTUN, {thr:.0f}, 0, {h:.2f}, 0, 0, 0, {climb:.0f}, {thr:.0f}, 0")
-            if mot_rows:
-                pwm = 1100 + int(round(0.8 * thr))
-                lines.append("MOT, " + ", ".join(str(pwm) for _ in range(mot_columns)))
+    def mot(thr: float) -> list[str]:
+        pwm = 1100 + int(round(0.8 * thr))
+        return ["MOT, " + ", ".join(str(pwm) for _ in range(mot_columns))]
+
+    lines += gps_timed_301_records(90.0, 10.0, 80.0, state, mot if mot_rows else None)
     path.write_text("\r\n".join(lines) + "\r\n")
     return path
 
