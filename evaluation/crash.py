@@ -48,8 +48,12 @@ class CrashParameters:
     min_beyond_s : float
         ... for at least this long (0.2); stretches less than ``merge_s`` (2) apart are one.
     error_deg : float
-        The loss of control starts where the attitude error (target - attitude) first stays
-        above this before the evidence (30, as crash_check.cpp).
+        The attitude error (target - attitude) stays above this before the evidence (30, as
+        crash_check.cpp) ...
+    onset_factor, onset_floor_deg : float
+        ... and the loss of control starts where the error last rose out of the flight's normal
+        tracking before that: traced back while it stays above ``max(onset_floor_deg,
+        onset_factor x the median error from liftoff)`` (1 deg, 5).
     recover_s : float
         Flying within the limits this long afterwards is a recovery, not a crash (5).
     impact_g : float
@@ -66,6 +70,8 @@ class CrashParameters:
     min_beyond_s: float = 0.2
     merge_s: float = 2.0
     error_deg: float = 30.0
+    onset_factor: float = 5.0
+    onset_floor_deg: float = 1.0
     recover_s: float = 5.0
     impact_g: float = 3.0
     crash_descent_mps: float = 5.0
@@ -74,6 +80,8 @@ class CrashParameters:
 
 
 DEFAULT_CRASH_PARAMETERS = CrashParameters()
+#: fewer error samples than this before a crash give no "normal tracking" level (the floor alone)
+MIN_NORMAL_SAMPLES = 10
 
 
 @dataclass(frozen=True)
@@ -275,13 +283,25 @@ def _lost_control(log: FlightLog, att: _Attitude, liftoff_s: float, end_s: float
 
 
 def _error_onset(att: _Attitude, liftoff_s: float, start_s: float, p: CrashParameters) -> float:
-    """Walk back from ``start_s`` while the attitude error stays above ``error_deg``."""
+    """Where the loss of control evidenced at ``start_s`` began: walk back while the attitude
+    error stays above ``error_deg``, then on while it stays out of the flight's normal tracking
+    (above ``max(onset_floor_deg, onset_factor x median error from liftoff)``): the error grows
+    from normal to ``error_deg`` in the divergence that leads there."""
     t, err = att.time_s, att.error
     i = int(np.searchsorted(t, start_s, side="right")) - 1
     if i < 0 or not np.isfinite(err[i]) or err[i] <= p.error_deg:
         return start_s
-    while i > 0 and t[i - 1] >= liftoff_s and np.isfinite(err[i - 1]) and err[i - 1] > p.error_deg:
-        i -= 1
+
+    def walk(i: int, level: float) -> int:
+        while i > 0 and t[i - 1] >= liftoff_s and np.isfinite(err[i - 1]) and err[i - 1] > level:
+            i -= 1
+        return i
+
+    i = walk(i, p.error_deg)
+    before = err[(t >= liftoff_s) & (t < t[i])]
+    before = before[np.isfinite(before)]
+    normal = p.onset_factor * float(np.median(before)) if before.size >= MIN_NORMAL_SAMPLES else 0.0
+    i = walk(i, max(p.onset_floor_deg, normal))
     return float(min(t[i], start_s))
 
 

@@ -708,7 +708,7 @@ def _phases(log: FlightLog, track: HeightTrack | None, span: AirborneSpan, f_lo:
     start_reason = (f"{p.takeoff_lead_s:g} s before {span.liftoff_reason}" if start > f_lo else
                     f"flight start ({span.liftoff_reason} within {p.takeoff_lead_s:g} s)")
     end_air = stop_s if stop_s is not None else t_down
-    takeoff_end = land_start = None
+    takeoff_end = land_start = found = None
     to_reason = land_reason = ""
     if track is not None:
         ground = span.ground_m if np.isfinite(span.ground_m) else _ground_level(track, t_up - 3.0, t_up + 0.5)
@@ -732,6 +732,11 @@ def _phases(log: FlightLog, track: HeightTrack | None, span: AirborneSpan, f_lo:
         to_reason = f"no height signal: {p.no_height_phase_s:g} s after liftoff"
     takeoff_end = min(max(takeoff_end, start), end_air)
     if stop_s is not None:
+        if found is None and stop_s - takeoff_end < p.plateau_hold_s:
+            # the climb was still going when control was lost (its highest point too close to
+            # the loss of control for any plateau): no flight phase
+            return (Phase("takeoff", start, stop_s, "auto", start_reason,
+                          "loss of control before the climb levelled off (crash window follows)"),)
         return (Phase("takeoff", start, takeoff_end, "auto", start_reason, to_reason),
                 Phase("flight", takeoff_end, stop_s, "auto", to_reason, "loss of control (crash window follows)"))
     end = min(f_hi, t_down + p.land_trail_s)

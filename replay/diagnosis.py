@@ -223,8 +223,7 @@ def diagnose(log, horizon_s: float = 1.0) -> dict | None:
     if not result.runs or not result.reconstructions:
         return None
     run = result.runs[0]
-    plant = (log_replay._identified_plant(result.identified) if result.identified is not None
-             else log_replay._plant_of(result.vehicle))
+    plant = log_replay.nominal_plant(result)
     ctrl = log_replay._controller("as_flown", plant, log, result.gains, result.identified)
     rec = log_replay.recorded_signals(log, result.gains.output_scale)
     memories = [log_replay._warm_memory(ctrl, recon, plant, rec) for recon in result.reconstructions]

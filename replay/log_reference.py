@@ -114,16 +114,23 @@ def plan_replay(log: FlightLog, mode: str, pairs: dict[str, SignalPair] | None =
 def airborne_interval(flight: Flight) -> tuple[float, float]:
     """Liftoff to touchdown where known, else the takeoff phase's start to the land phase's end,
     else the flight (s since boot), each end moved :data:`AIRBORNE_MARGIN_S` inwards (out of
-    ground contact)."""
-    lo = flight.liftoff_s if math.isfinite(flight.liftoff_s) else None
-    hi = flight.touchdown_s if math.isfinite(flight.touchdown_s) else None
-    if lo is None:
-        phase = flight.phase("takeoff") or (flight.phases[0] if flight.phases else None)
-        lo = phase.start_s if phase is not None else flight.start_s
-    if hi is None:
-        phase = flight.phase("land") or (flight.phases[-1] if flight.phases else None)
-        hi = phase.end_s if phase is not None else flight.end_s
-    return max(lo, flight.start_s) + AIRBORNE_MARGIN_S, min(hi, flight.end_s) - AIRBORNE_MARGIN_S
+    ground contact). A flight ending in a crash ends where control was lost (the crash window's
+    start, which the vehicle met in the air: no margin)."""
+    lo = flight.liftoff_s if math.isfinite(flight.liftoff_s) else _phase_edge(flight, "takeoff", 0, "start_s")
+    crash = getattr(flight, "crash_window", None)
+    if math.isfinite(flight.touchdown_s):
+        hi = flight.touchdown_s - AIRBORNE_MARGIN_S
+    elif crash is not None:
+        hi = float(crash.start_s)
+    else:
+        hi = _phase_edge(flight, "land", -1, "end_s") - AIRBORNE_MARGIN_S
+    return max(lo, flight.start_s) + AIRBORNE_MARGIN_S, min(hi, flight.end_s - AIRBORNE_MARGIN_S)
+
+
+def _phase_edge(flight: Flight, name: str, fallback: int, edge: str) -> float:
+    """``edge`` of the named phase, else of the first / last phase, else of the flight."""
+    phase = flight.phase(name) or (flight.phases[fallback] if flight.phases else None)
+    return float(getattr(phase if phase is not None else flight, edge))
 
 
 def unscored_windows(flight: Flight) -> tuple[tuple[float, float], ...]:

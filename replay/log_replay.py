@@ -294,6 +294,11 @@ def _identified_plant(ident: IdentifiedVehicle, ends: dict | None = None) -> _Pl
                   ident.hover_throttle.at(ends.get("hover_throttle", "nominal")))
 
 
+def nominal_plant(result: "ReplayResult") -> _Plant:
+    """The plant a replay flew at nominal: the identified one, else the known vehicle's."""
+    return _identified_plant(result.identified) if result.identified is not None else _plant_of(result.vehicle)
+
+
 # ----------------------------------------------------------------------------- runs
 
 

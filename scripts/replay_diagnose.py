@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         result = log_replay.replay_log(log, mode="full", controllers=["as_flown"], spreads=False)
         if result.mode != "full" or not result.reconstructions:
             continue
-        plant = log_replay._identified_plant(result.identified)
+        plant = log_replay.nominal_plant(result)
         ctrl = log_replay._controller("as_flown", plant, log, result.gains, result.identified)
         checks = position_controller_on_recorded_state(
             ctrl, result, log_replay.recorded_signals(log, result.gains.output_scale), plant)

@@ -136,6 +136,46 @@ def test_flip_is_a_crash_window_in_no_phase():
     assert ev.to_dict()["flights"][0]["ending"] == "crash"
 
 
+def _diverging_att(t_end: float, onset_s: float, seed: int = 0) -> pd.DataFrame:
+    """ATT tracking a +-5 deg roll manoeuvre within 0.3 deg (noise) until ``onset_s``, then the roll
+    departing from its target as 40 (t - onset)^2 deg (1 deg 0.16 s later, 30 deg after 0.87 s)
+    and lying inverted from there (178 deg)."""
+    t = np.arange(0.0, t_end, DT).round(6)
+    target = 5.0 * np.sin(2 * np.pi * t / 8.0)
+    rng = np.random.default_rng(seed)
+    roll = target + rng.normal(0.0, 0.3, t.size) + np.where(t > onset_s, 40.0 * (t - onset_s) ** 2, 0.0)
+    return _frame(t, DesRoll=target, Roll=np.minimum(roll, 178.0), DesPitch=0.0, Pitch=0.0, DesYaw=90.0, Yaw=90.0)
+
+
+def test_crash_window_starts_where_the_error_left_normal_tracking():
+    """The error passes 30 deg (crash_check's level) 0.87 s after the divergence began; the crash
+    window (and so the scoring and the replay) starts where it rose out of the flight's normal
+    tracking, at the divergence."""
+    height = ramp((0, 0), (15, 0), (25, 10), (62, 10), (63, 0), (70, 0))
+    err = pd.DataFrame({"Subsys": np.array([12], np.uint8), "ECode": np.array([1], np.uint8), "time_s": [64.0]})
+    log = story_log(70, height, lifting(14.5, 64.0), arm=(10.0, 64.0),
+                    extra={"ERR": err, "ATT": _diverging_att(70, 60.0)})
+    (flight,) = segment(log)
+    assert flight.ending == "crash"
+    assert 60.0 <= flight.crash_window.start_s <= 60.3  # the 30-deg crossing is at 60.87 s
+    assert flight.phases[-1].name == "flight" and flight.phases[-1].end_s == pytest.approx(flight.crash_window.start_s)
+    roll = evaluate(log).flights[0].phase("flight").axis("roll").stats
+    assert roll.max_abs_error < 2.0  # the divergence is not scored as tracking
+
+
+def test_loss_of_control_during_the_climb_leaves_only_a_takeoff():
+    """Control is lost at 22 s while still climbing at 1 m/s: there is no flight phase."""
+    height = ramp((0, 0), (15, 0), (22, 7), (23, 5), (24, 0), (30, 0))
+    err = pd.DataFrame({"Subsys": np.array([12], np.uint8), "ECode": np.array([1], np.uint8), "time_s": [25.0]})
+    log = story_log(30, height, lifting(14.5, 25.0), arm=(10.0, 25.0),
+                    extra={"ERR": err, "ATT": _diverging_att(30, 22.0)})
+    (flight,) = segment(log)
+    assert flight.ending == "crash" and 22.0 <= flight.crash_window.start_s <= 22.3
+    (takeoff,) = flight.phases
+    assert takeoff.name == "takeoff" and takeoff.end_s == pytest.approx(flight.crash_window.start_s)
+    assert "before the climb levelled off" in takeoff.end_reason
+
+
 def test_acro_flip_that_recovers_is_no_crash():
     height = ramp((0, 0), (15, 0), (25, 10), (85, 10), (105, 0), (130, 0))
     roll = ramp((0, 0), (50, 0), (50.5, 180), (51, 360), (51.01, 0), (130, 0))
