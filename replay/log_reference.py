@@ -51,6 +51,10 @@ POSITION_AXES = ("x", "y", "z", "alt")
 MIN_WINDOW_S = 5.0
 #: the replay starts this long after liftoff and ends this long before touchdown (ground contact), s
 AIRBORNE_MARGIN_S = 2.0
+#: a crash flight is replayed up to this long before its detected loss of control, s: on the shared
+#: logs' six judged crashes the detector's onset lies 0.0-0.8 s after the judged one
+#: (tests/test_detector_vs_truth.py), never before it
+CRASH_LEAD_S = 1.0
 #: smoothing of targets before differentiating them (feed-forward), s
 FF_SMOOTH_S = 1.0
 #: the pilot's largest yaw-rate command when the log does not say (PILOT_Y_RATE / ACRO_YAW_P x 45), deg/s
@@ -114,14 +118,14 @@ def plan_replay(log: FlightLog, mode: str, pairs: dict[str, SignalPair] | None =
 def airborne_interval(flight: Flight) -> tuple[float, float]:
     """Liftoff to touchdown where known, else the takeoff phase's start to the land phase's end,
     else the flight (s since boot), each end moved :data:`AIRBORNE_MARGIN_S` inwards (out of
-    ground contact). A flight ending in a crash ends where control was lost (the crash window's
-    start, which the vehicle met in the air: no margin)."""
+    ground contact). A flight ending in a crash ends :data:`CRASH_LEAD_S` before its loss of control
+    (the crash window's start, met in the air: no ground margin)."""
     lo = flight.liftoff_s if math.isfinite(flight.liftoff_s) else _phase_edge(flight, "takeoff", 0, "start_s")
     crash = getattr(flight, "crash_window", None)
     if math.isfinite(flight.touchdown_s):
         hi = flight.touchdown_s - AIRBORNE_MARGIN_S
     elif crash is not None:
-        hi = float(crash.start_s)
+        hi = float(crash.start_s) - CRASH_LEAD_S
     else:
         hi = _phase_edge(flight, "land", -1, "end_s") - AIRBORNE_MARGIN_S
     return max(lo, flight.start_s) + AIRBORNE_MARGIN_S, min(hi, flight.end_s - AIRBORNE_MARGIN_S)

@@ -9,7 +9,7 @@ import pytest
 
 from flightlog.evaluation.phases import Flight, Phase
 from flightlog.evaluation.signals import Interval
-from flightlog.replay.log_reference import AIRBORNE_MARGIN_S, airborne_interval, replay_windows
+from flightlog.replay.log_reference import AIRBORNE_MARGIN_S, CRASH_LEAD_S, airborne_interval, replay_windows
 
 BASE = np.arange(0.0, 100.0, 0.1)
 
@@ -25,12 +25,13 @@ def test_a_landed_flight_keeps_clear_of_the_ground_at_both_ends():
 
 
 def test_a_crash_is_replayed_up_to_the_loss_of_control():
-    """The crash window starts where control was lost, in the air: the replay ends there, with
-    no ground-contact margin, and never enters it."""
+    """The crash window starts where control was lost, in the air: the replay ends the detector's
+    uncertainty before it (not the ground-contact margin) and never enters it."""
     flight = _flight(crash_window=Interval(60.0, 80.0, "crash: test"), flight_end=60.0)
-    assert airborne_interval(flight) == pytest.approx((10.0 + AIRBORNE_MARGIN_S, 60.0))
+    assert airborne_interval(flight) == pytest.approx((10.0 + AIRBORNE_MARGIN_S, 60.0 - CRASH_LEAD_S))
+    assert CRASH_LEAD_S < AIRBORNE_MARGIN_S
     windows, notes = replay_windows([flight], [BASE], (0.0, 100.0))
-    assert [(w.start_s, w.end_s) for w in windows] == [pytest.approx((12.0, 60.0))]
+    assert [(w.start_s, w.end_s) for w in windows] == [pytest.approx((12.0, 60.0 - CRASH_LEAD_S))]
     assert any("60.0-80.0 s not replayed (crash window)" in n for n in notes)
 
 
