@@ -542,11 +542,14 @@ def effectiveness(rec: RecordedSignals, windows: Sequence[tuple[float, float]], 
         tau = float(np.median(lags))
         lo, hi = max(0.005, min(lags) - 0.01), max(lags) + 0.01
         motor = Estimate(max(tau, 0.005), min(lo, max(tau, 0.005)), max(hi, tau), "s", "identified",
-                         "the lag that fits the effectiveness best (median over axes)", "resolution 0.01 s")
+                         "the lag that fits the effectiveness best (median over axes); it stands for the loop and "
+                         "ESC delay too", "resolution 0.01 s; a transport delay is not separable from it at this "
+                         "logging rate (the plant has none)")
     else:
         lo, mid, hi = MOTOR_TAU_PRIOR_S
-        motor = Estimate(mid, lo, hi, "s", "prior", "typical multirotor motor and propeller",
-                         "identifiable only with fast RATE logging")
+        motor = Estimate(mid, lo, hi, "s", "prior", "typical multirotor motor and propeller (the loop and ESC "
+                         "delay included)", "identifiable only with fast RATE logging; the plant has no separate "
+                         "transport delay")
     return out, motor, notes
 
 
