@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightlog import ardupilot
+from flightlog.evaluation import signals
 from flightlog.evaluation.flags import GRAVITY_MSS, Flag, error_records, true_runs
 from flightlog.evaluation.height import HeightTrack
 from flightlog.evaluation.lift import ThrottleTrack
@@ -108,25 +109,39 @@ class _Attitude:
 
 def _attitude(log: FlightLog) -> _Attitude | None:
     """Roll, pitch and the attitude error, sorted, from ATT (or ANG, or tlog ATTITUDE)."""
-    for name, r, p, dr, dp, scale in (("ATT", "Roll", "Pitch", "DesRoll", "DesPitch", 1.0),
-                                      ("ANG", "Roll", "Pitch", "DesRoll", "DesPitch", 1.0),
-                                      ("ATTITUDE", "roll", "pitch", "", "", 180.0 / math.pi)):
+    for name, r, p, scale in (("ATT", "Roll", "Pitch", 1.0), ("ANG", "Roll", "Pitch", 1.0),
+                              ("ATTITUDE", "roll", "pitch", 180.0 / math.pi)):
         frame = vehicle_table(log, name)
         if frame is None or r not in frame.columns or p not in frame.columns or len(frame) < 3:
             continue
         t = frame.numbers("time_s")
-        roll = frame.numbers(r) * scale
-        pitch = frame.numbers(p) * scale
-        if dr in frame.columns and dp in frame.columns:
-            e_r = np.abs((frame.numbers(dr) - roll + 180.0) % 360.0 - 180.0)
-            e_p = np.abs(frame.numbers(dp) - pitch)
-            error = np.maximum(e_r, e_p)
-        else:
-            error = np.full(t.shape, np.nan)
-        ok = ~isolated_stamps(t) & np.isfinite(roll) & np.isfinite(pitch)
-        order = np.argsort(t[ok], kind="stable")
-        return _Attitude(t[ok][order], roll[ok][order], pitch[ok][order], error[ok][order])
+        ok = ~isolated_stamps(t) & np.isfinite(frame.numbers(r)) & np.isfinite(frame.numbers(p))
+        order = np.argsort(t, kind="stable")  # as signals.extract orders the same rows
+        t, roll, pitch = t[order], frame.numbers(r)[order] * scale, frame.numbers(p)[order] * scale
+        error = _attitude_error(log, name, t.size)
+        ok = ok[order]
+        return _Attitude(t[ok], roll[ok], pitch[ok], error[ok])
     return None
+
+
+def _attitude_error(log: FlightLog, message: str, n: int) -> np.ndarray:
+    """Largest of |roll / pitch target - attitude| (deg) on the rows of ``message`` sorted by time,
+    from the attitude pairs :mod:`flightlog.evaluation.signals` resolves when both are in
+    ``message`` itself: ATT.DesRoll/DesPitch, or on 3.0/3.1 ATT.RollIn/PitchIn (the pilot's stick)
+    replaced in navigation modes by NTUN.DRol/DPit. NaN where the log holds no target the loop
+    follows (the stick in a navigation mode without NTUN) and without such a pair."""
+    errors = []
+    for axis in ("roll", "pitch"):
+        spec = signals.resolve(log, axis)
+        if spec is None or spec.desired_message != message or not spec.same_message:
+            return np.full(n, np.nan)
+        pair = signals.extract(log, spec)
+        if pair.time_s.size != n:
+            return np.full(n, np.nan)
+        untracked = signals.in_intervals(pair.time_s, [iv for iv in pair.excluded
+                                                       if iv.reason.startswith("placeholder")])
+        errors.append(np.where(untracked, np.nan, np.abs(pair.error)))
+    return np.maximum(errors[0], errors[1])
 
 
 def _unlimited_mask(log: FlightLog, t: np.ndarray) -> np.ndarray:

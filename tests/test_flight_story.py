@@ -176,6 +176,34 @@ def test_loss_of_control_during_the_climb_leaves_only_a_takeoff():
     assert "before the climb levelled off" in takeoff.end_reason
 
 
+def _diverging_att_31(t_end: float, onset_s: float, nav_from_s: float, seed: int = 0) -> dict[str, pd.DataFrame]:
+    """The divergence of :func:`_diverging_att` in a 3.0/3.1 log: ATT has the pilot's stick
+    (RollIn/PitchIn), the target in manual modes; from ``nav_from_s`` (a navigation mode) the stick
+    is centred and the loop follows NTUN.DRol/DPit."""
+    d = _diverging_att(t_end, onset_s, seed)
+    t = d["time_s"].to_numpy()
+    nav = t >= nav_from_s
+    att = _frame(t, RollIn=np.where(nav, 0.0, d["DesRoll"]), Roll=d["Roll"], PitchIn=0.0, Pitch=0.0,
+                 YawIn=0.0, Yaw=90.0, NavYaw=90.0)
+    ntun = _frame(t, DRol=d["DesRoll"], DPit=0.0)
+    return {"ATT": att, "NTUN": ntun}
+
+
+def test_crash_onset_on_a_31_log_follows_the_navigation_target():
+    """3.1 (ATT.RollIn/PitchIn, no DesRoll): RTL entered on a failsafe at 59.5 s, the roll departs
+    from NTUN.DRol at 60 s, half a second into the mode; the crash window starts at the divergence,
+    not where the roll passes the lean limit (61.4 s). Before RTL the stick is the target."""
+    height = ramp((0, 0), (15, 0), (25, 10), (62, 10), (63, 0), (70, 0))
+    err = pd.DataFrame({"Subsys": np.array([12], np.uint8), "ECode": np.array([1], np.uint8), "time_s": [64.0]})
+    log = story_log(70, height, lifting(14.5, 64.0), arm=(10.0, 64.0),
+                    modes=[(1.0, 0, "STABILIZE"), (59.5, 6, "RTL")],
+                    extra={"ERR": err, **_diverging_att_31(70, 60.0, 59.5)})
+    assert "DesRoll" not in log.table("ATT").columns
+    (flight,) = segment(log)
+    assert flight.ending == "crash"
+    assert 60.0 <= flight.crash_window.start_s <= 60.3
+
+
 def test_acro_flip_that_recovers_is_no_crash():
     height = ramp((0, 0), (15, 0), (25, 10), (85, 10), (105, 0), (130, 0))
     roll = ramp((0, 0), (50, 0), (50.5, 180), (51, 360), (51.01, 0), (130, 0))
