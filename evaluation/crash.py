@@ -61,6 +61,14 @@ class CrashParameters:
         An acceleration magnitude this far from 1 g is an impact (3).
     crash_descent_mps : float
         An impact met descending faster than this is a fall (5).
+    fall_margin_mps : float
+        The fall that ends in such an impact began where the descent last rose beyond what was
+        commanded by more than this (1.0): the target climb rate where the altitude loop is in
+        control and logs it, else the fastest descent the vehicle's parameters command
+        (:func:`descent_limit_mps`).
+    default_descent_limit_mps : float
+        That fastest commanded descent when the log holds none of its parameters (2.5, ArduCopter's
+        default PILOT_SPEED_UP, which PILOT_SPEED_DN = 0 means, and PILOT_VELZ_MAX).
     err_after_s : float
         ERR CRASH_CHECK up to this long after the flight still counts (3).
     in_air_height_m : float
@@ -76,6 +84,8 @@ class CrashParameters:
     recover_s: float = 5.0
     impact_g: float = 3.0
     crash_descent_mps: float = 5.0
+    fall_margin_mps: float = 1.0
+    default_descent_limit_mps: float = 2.5
     err_after_s: float = 3.0
     in_air_height_m: float = 1.0
 
@@ -234,16 +244,16 @@ def detect_crash(log: FlightLog, liftoff_s: float, end_s: float, *, disarmed: bo
             break
     for t_imp, g, descent in impacts(log, liftoff_s, end_s, track, p):
         if np.isfinite(descent) and descent > p.crash_descent_mps:
-            evidence.append(f"impact {g + 1:.1f} g at {t_imp:.1f} s while falling at {descent:.1f} m/s")
-            starts.append(t_imp)
+            fall_s = _fall_onset(log, track, liftoff_s, t_imp, p)
+            evidence.append(f"impact {g + 1:.1f} g at {t_imp:.1f} s while falling at {descent:.1f} m/s"
+                            + (f" (faster than commanded from {fall_s:.1f} s)" if fall_s < t_imp else ""))
+            starts.append(fall_s)
             break
     if disarmed and disarm_method == ardupilot.ARM_METHOD_CRASH:
         evidence.append(f"disarmed by the crash check (ARM method {disarm_method}) at {end_s:.1f} s")
         starts.append(end_s)
-    if starts:
-        start = float(min(starts))
-        if att is not None:
-            start = _error_onset(att, liftoff_s, start, p)
+    if starts:  # each piece of evidence traced back to where its loss of control began: the earliest
+        start = float(min(_error_onset(att, liftoff_s, s, p) if att is not None else s for s in starts))
         return CrashFinding("crash", start, tuple(evidence))
     if disarmed and _in_air_at(end_s, ground_m, track, throttle, p):
         return CrashFinding("disarmed_in_air", float(end_s),
@@ -318,6 +328,71 @@ def _error_onset(att: _Attitude, liftoff_s: float, start_s: float, p: CrashParam
     normal = p.onset_factor * float(np.median(before)) if before.size >= MIN_NORMAL_SAMPLES else 0.0
     i = walk(i, max(p.onset_floor_deg, normal))
     return float(min(t[i], start_s))
+
+
+#: (parameter, cm/s) of every descent rate ArduCopter's altitude controller is commanded at:
+#: the pilot's (PILOT_SPEED_DN, 0 = PILOT_SPEED_UP; PILOT_VELZ_MAX before 3.6), the navigation's
+#: (WPNAV_SPEED_DN) and the landing's (LAND_SPEED_HIGH, 0 = WPNAV_SPEED_DN; LAND_SPEED)
+_DESCENT_PARAMETERS = ("PILOT_SPEED_DN", "PILOT_VELZ_MAX", "WPNAV_SPEED_DN", "LAND_SPEED_HIGH", "LAND_SPEED")
+
+
+def descent_limit_mps(params, default_mps: float) -> tuple[float, str]:
+    """The fastest descent (m/s) the vehicle's parameters command in any altitude-controlled mode,
+    and which parameter gives it; ``default_mps`` when none is logged (values outside 0.1-20 m/s,
+    and 0 meaning "another parameter's value", are skipped)."""
+    found: list[tuple[float, str]] = []
+    for name in _DESCENT_PARAMETERS:
+        value = params.get(name)
+        if name == "PILOT_SPEED_DN" and value is not None and float(value) == 0.0:
+            value, name = params.get("PILOT_SPEED_UP"), "PILOT_SPEED_UP (PILOT_SPEED_DN = 0)"
+        if value is not None and 10.0 <= abs(float(value)) <= 2000.0:
+            found.append((abs(float(value)) / 100.0, name))
+    return max(found) if found else (default_mps, "default")
+
+
+def _target_climb_mps(log: FlightLog, time_s: np.ndarray) -> np.ndarray:
+    """The altitude loop's target climb rate (m/s up) held onto ``time_s`` where the loop was in
+    control and logged it (the ``climb`` or ``vz`` pair of :mod:`flightlog.evaluation.signals`),
+    NaN elsewhere."""
+    out = np.full(time_s.shape, np.nan)
+    for axis in ("climb", "vz"):
+        spec = signals.resolve(log, axis)
+        if spec is None:
+            continue
+        pair = signals.extract(log, spec)
+        if not pair.valid.any():
+            continue
+        i = np.searchsorted(pair.time_s, time_s, side="right") - 1
+        ic = np.clip(i, 0, None)
+        dt = pair.nominal_dt_s if np.isfinite(pair.nominal_dt_s) else 0.0
+        held = (i >= 0) & pair.valid[ic] & (time_s - pair.time_s[ic] <= 2.5 * dt + 1e-9)
+        return np.where(held, pair.desired[ic], np.nan)
+    return out
+
+
+def _fall_onset(log: FlightLog, track: HeightTrack | None, liftoff_s: float, impact_s: float,
+                p: CrashParameters) -> float:
+    """Where the fall into an impact at ``impact_s`` began: walk back on the height track from the
+    fastest descent just before the impact (where :func:`impacts` measured it) while the vehicle
+    descends faster than commanded by more than ``fall_margin_mps`` (commanded: the target climb
+    rate where the altitude loop logs one, else :func:`descent_limit_mps`). A descent as fast as
+    commanded is no fall: the onset stays at the impact."""
+    if track is None:
+        return impact_s
+    before = np.flatnonzero(track.at(impact_s - 1.5, impact_s - 0.2) & np.isfinite(track.climb_mps))
+    if before.size == 0:
+        return impact_s
+    t, climb = track.time_s, track.climb_mps
+    limit_mps, _ = descent_limit_mps(log.params, p.default_descent_limit_mps)
+    target = _target_climb_mps(log, t)
+    commanded = np.where(np.isfinite(target), np.maximum(-target, 0.0), limit_mps)
+    falling = np.nan_to_num(-climb, nan=-np.inf) > commanded + p.fall_margin_mps
+    i = int(before[np.argmin(climb[before])])
+    if not falling[i]:
+        return impact_s
+    while i > 0 and t[i - 1] >= liftoff_s and falling[i - 1]:
+        i -= 1
+    return float(min(t[i], impact_s))
 
 
 def _dt(t: np.ndarray) -> float:

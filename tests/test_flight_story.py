@@ -204,6 +204,61 @@ def test_crash_onset_on_a_31_log_follows_the_navigation_target():
     assert 60.0 <= flight.crash_window.start_s <= 60.3
 
 
+def _imu(t_end: float, impact_s: float, falling=lambda t: np.zeros(np.shape(t), dtype=bool)) -> pd.DataFrame:
+    """IMU at 1 g (0 g while ``falling``), 7 g more at ``impact_s``."""
+    t = np.arange(0.0, t_end, DT / 2).round(6)
+    g = np.where(falling(t), 0.0, 1.0) + np.where(np.abs(t - impact_s) < 0.03, 7.0, 0.0)
+    return _frame(t, AccX=0.0, AccY=0.0, AccZ=-9.80665 * g)
+
+
+def _free_fall(start_s: float, h0_m: float, v0_mps: float = 0.0):
+    """Height falling from ``h0_m`` at ``start_s``, descending at ``v0_mps`` then in free fall, to
+    the ground; and the time it hits."""
+    hit_s = start_s + (-v0_mps + math.sqrt(v0_mps ** 2 + 2 * 9.80665 * h0_m)) / 9.80665
+    return (lambda t: np.maximum(h0_m - v0_mps * (t - start_s) - 4.903 * (t - start_s) ** 2, 0.0)), hit_s
+
+
+def test_fall_without_attitude_error_starts_where_the_descent_left_normal_flight():
+    """Level hover at 20 m, thrust lost at 60 s (no attitude error, no ERR): the free fall hits at
+    62.0 s. The crash window starts where the descent passed the fastest one the vehicle commands
+    (no parameters: 2.5 m/s, + 1 m/s), 0.2 s into the fall, not at the impact."""
+    fall, hit_s = _free_fall(60.0, 20.0)
+    height = lambda t: np.where(t < 60.0, ramp((0, 0), (15, 0), (25, 20), (60, 20))(t), fall(t))  # noqa: E731
+    log = story_log(70, height, lifting(14.5, 64.0), arm=(10.0, None),
+                    extra={"IMU": _imu(70, hit_s, lambda t: (t >= 60.0) & (t < hit_s))})
+    (flight,) = segment(log)
+    assert flight.ending == "crash" and "impact" in flight.ending_reason
+    assert 60.0 <= flight.crash_window.start_s <= 60.5  # the impact is at 62.0 s
+    assert flight.phases[-1].name == "flight" and flight.phases[-1].end_s == pytest.approx(flight.crash_window.start_s)
+
+
+def test_a_commanded_fast_descent_is_not_the_fall():
+    """AUTO: a descent commanded at 4 m/s (CTUN.DCRt, faster than the default limit) from 30 m at
+    50 s; thrust lost at 55 s at 10 m: the fall starts where the descent left the commanded one
+    (the 2 s centred smoothing of the height places it up to 0.4 s early), not at the start of the
+    commanded descent (50 s) nor at the impact (56.1 s)."""
+    fall, hit_s = _free_fall(55.0, 10.0, 4.0)
+    height = lambda t: np.where(t < 55.0, ramp((0, 0), (15, 0), (25, 30), (50, 30), (55, 10))(t), fall(t))  # noqa: E731
+    t = np.arange(0.0, 70, DT).round(6)
+    target_climb = np.where((t >= 50.0) & (t < hit_s), -400.0, 0.0)
+    ctun = _frame(t, ThO=lifting(14.5, 60.0)(t), Alt=height(t), DAlt=height(t), BAlt=height(t),
+                  DCRt=target_climb, CRt=np.gradient(height(t), DT) * 100.0)
+    log = story_log(70, height, lifting(14.5, 60.0), arm=(10.0, None), modes=[(1.0, 3, "AUTO")],
+                    extra={"CTUN": ctun, "IMU": _imu(70, hit_s, lambda t: (t >= 55.0) & (t < hit_s))})
+    (flight,) = segment(log)
+    assert flight.ending == "crash"
+    assert 54.5 <= flight.crash_window.start_s <= 55.5
+
+
+def test_descent_limit_from_the_parameters():
+    from flightlog.evaluation.crash import descent_limit_mps
+
+    assert descent_limit_mps({"PILOT_SPEED_DN": 0.0, "PILOT_SPEED_UP": 250.0, "WPNAV_SPEED_DN": 150.0,
+                              "LAND_SPEED": 50.0}, 2.5) == (2.5, "PILOT_SPEED_UP (PILOT_SPEED_DN = 0)")
+    assert descent_limit_mps({"PILOT_VELZ_MAX": 250.0, "WPNAV_SPEED_DN": 300.0}, 2.5) == (3.0, "WPNAV_SPEED_DN")
+    assert descent_limit_mps({"LAND_SPEED_HIGH": 0.0}, 2.5) == (2.5, "default")
+
+
 def test_acro_flip_that_recovers_is_no_crash():
     height = ramp((0, 0), (15, 0), (25, 10), (85, 10), (105, 0), (130, 0))
     roll = ramp((0, 0), (50, 0), (50.5, 180), (51, 360), (51.01, 0), (130, 0))
