@@ -16,8 +16,10 @@ beyond ANGLE_MAX), and logs ``ERR 12/1 CRASH_CHECK``; the parachute check logs `
 * a disarm with the vehicle still in the air (``ARM.Method`` CRASH, or high above the ground with
   the motors lifting) — without other evidence this is the ending ``disarmed_in_air``.
 
-The crash window runs from the first evidence of the loss of control to the end of the flight;
-it belongs to no phase and is neither scored nor replayed. Every impact above ``impact_g`` is
+The crash window runs from where the loss of control began to the end of the flight: each piece
+of evidence is traced back (:func:`_error_onset`: while the attitude error stays out of the
+flight's normal tracking; :func:`_fall_onset`: while a fall descends faster than commanded) and
+the earliest onset starts the window. It belongs to no phase and is neither scored nor replayed. Every impact above ``impact_g`` is
 also reported (hard landings included) as an ``impact`` flag.
 """
 
