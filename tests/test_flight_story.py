@@ -202,6 +202,12 @@ def test_crash_onset_on_a_31_log_follows_the_navigation_target():
     (flight,) = segment(log)
     assert flight.ending == "crash"
     assert 60.0 <= flight.crash_window.start_s <= 60.3
+    # without NTUN the RTL target is not logged: no error to trace, the lean-limit crossing stands
+    no_nav = story_log(70, height, lifting(14.5, 64.0), arm=(10.0, 64.0),
+                       modes=[(1.0, 0, "STABILIZE"), (59.5, 6, "RTL")],
+                       extra={"ERR": err, "ATT": _diverging_att_31(70, 60.0, 59.5)["ATT"]})
+    (flight,) = segment(no_nav)
+    assert flight.crash_window.start_s == pytest.approx(61.4, abs=0.15)
 
 
 def _imu(t_end: float, impact_s: float, falling=lambda t: np.zeros(np.shape(t), dtype=bool)) -> pd.DataFrame:
