@@ -19,13 +19,14 @@ beyond ANGLE_MAX), and logs ``ERR 12/1 CRASH_CHECK``; the parachute check logs `
 The crash window runs from where the loss of control began to the end of the flight: each piece
 of evidence is traced back (:func:`_error_onset`: while the attitude error stays out of the
 flight's normal tracking; :func:`_fall_onset`: while a fall descends faster than commanded) and
-the earliest onset starts the window. It belongs to no phase and is neither scored nor replayed. Every impact above ``impact_g`` is
-also reported (hard landings included) as an ``impact`` flag.
+the earliest onset starts the window. It belongs to no phase and is neither scored nor replayed.
+Every impact above ``impact_g`` is also reported (hard landings included) as an ``impact`` flag.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -332,13 +333,13 @@ def _error_onset(att: _Attitude, liftoff_s: float, start_s: float, p: CrashParam
     return float(min(t[i], start_s))
 
 
-#: (parameter, cm/s) of every descent rate ArduCopter's altitude controller is commanded at:
+#: the parameters (cm/s) of every descent rate ArduCopter's altitude controller is commanded at:
 #: the pilot's (PILOT_SPEED_DN, 0 = PILOT_SPEED_UP; PILOT_VELZ_MAX before 3.6), the navigation's
 #: (WPNAV_SPEED_DN) and the landing's (LAND_SPEED_HIGH, 0 = WPNAV_SPEED_DN; LAND_SPEED)
 _DESCENT_PARAMETERS = ("PILOT_SPEED_DN", "PILOT_VELZ_MAX", "WPNAV_SPEED_DN", "LAND_SPEED_HIGH", "LAND_SPEED")
 
 
-def descent_limit_mps(params, default_mps: float) -> tuple[float, str]:
+def descent_limit_mps(params: Mapping[str, float], default_mps: float) -> tuple[float, str]:
     """The fastest descent (m/s) the vehicle's parameters command in any altitude-controlled mode,
     and which parameter gives it; ``default_mps`` when none is logged (values outside 0.1-20 m/s,
     and 0 meaning "another parameter's value", are skipped)."""
