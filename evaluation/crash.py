@@ -353,47 +353,51 @@ def descent_limit_mps(params: Mapping[str, float], default_mps: float) -> tuple[
     return max(found) if found else (default_mps, "default")
 
 
-def _target_climb_mps(log: FlightLog, time_s: np.ndarray) -> np.ndarray:
-    """The altitude loop's target climb rate (m/s up) held onto ``time_s`` where the loop was in
-    control and logged it (the ``climb`` or ``vz`` pair of :mod:`flightlog.evaluation.signals`),
-    NaN elsewhere."""
-    out = np.full(time_s.shape, np.nan)
+#: a step longer than this between climb-rate samples (a logging gap) ends the walk back along a fall, s
+FALL_GAP_S = 1.0
+
+
+def _climb(log: FlightLog, track: HeightTrack | None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``(time_s, climb_mps, target_mps)``, sorted, m/s up: the ``climb`` or ``vz`` pair of
+    :mod:`flightlog.evaluation.signals` where the log has one (its actual: the vehicle's own climb
+    rate estimate, unsmoothed, as ArduCopter's thrust-loss check reads it; its target where the
+    altitude loop is in control, NaN elsewhere), else the height track's climb rate with no
+    target."""
     for axis in ("climb", "vz"):
         spec = signals.resolve(log, axis)
         if spec is None:
             continue
         pair = signals.extract(log, spec)
-        if not pair.valid.any():
-            continue
-        i = np.searchsorted(pair.time_s, time_s, side="right") - 1
-        ic = np.clip(i, 0, None)
-        dt = pair.nominal_dt_s if np.isfinite(pair.nominal_dt_s) else 0.0
-        held = (i >= 0) & pair.valid[ic] & (time_s - pair.time_s[ic] <= 2.5 * dt + 1e-9)
-        return np.where(held, pair.desired[ic], np.nan)
-    return out
+        ok = np.isfinite(pair.time_s) & np.isfinite(pair.actual)
+        if ok.sum() >= MIN_NORMAL_SAMPLES:
+            target = np.where(pair.valid, pair.desired, np.nan)
+            return pair.time_s[ok], pair.actual[ok], target[ok]
+    if track is None:
+        return None
+    return track.time_s, track.climb_mps, np.full(track.time_s.shape, np.nan)
 
 
 def _fall_onset(log: FlightLog, track: HeightTrack | None, liftoff_s: float, impact_s: float,
                 p: CrashParameters) -> float:
-    """Where the fall into an impact at ``impact_s`` began: walk back on the height track from the
-    fastest descent just before the impact (where :func:`impacts` measured it) while the vehicle
-    descends faster than commanded by more than ``fall_margin_mps`` (commanded: the target climb
-    rate where the altitude loop logs one, else :func:`descent_limit_mps`). A descent as fast as
-    commanded is no fall: the onset stays at the impact."""
-    if track is None:
+    """Where the fall into an impact at ``impact_s`` began: walk back from the fastest descent
+    just before the impact (0.2-1.5 s, where :func:`impacts` measures it) while the vehicle
+    descends faster than commanded by more than ``fall_margin_mps`` (:func:`_climb`; commanded: the
+    target climb rate where the altitude loop logs one, else :func:`descent_limit_mps`). A descent
+    as fast as commanded is no fall: the onset stays at the impact."""
+    found = _climb(log, track)
+    if found is None:
         return impact_s
-    before = np.flatnonzero(track.at(impact_s - 1.5, impact_s - 0.2) & np.isfinite(track.climb_mps))
+    t, climb, target = found
+    before = np.flatnonzero((t >= impact_s - 1.5) & (t < impact_s - 0.2) & np.isfinite(climb))
     if before.size == 0:
         return impact_s
-    t, climb = track.time_s, track.climb_mps
     limit_mps, _ = descent_limit_mps(log.params, p.default_descent_limit_mps)
-    target = _target_climb_mps(log, t)
     commanded = np.where(np.isfinite(target), np.maximum(-target, 0.0), limit_mps)
     falling = np.nan_to_num(-climb, nan=-np.inf) > commanded + p.fall_margin_mps
     i = int(before[np.argmin(climb[before])])
     if not falling[i]:
         return impact_s
-    while i > 0 and t[i - 1] >= liftoff_s and falling[i - 1]:
+    while i > 0 and t[i - 1] >= liftoff_s and falling[i - 1] and t[i] - t[i - 1] <= FALL_GAP_S:
         i -= 1
     return float(min(t[i], impact_s))
 

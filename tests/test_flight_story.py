@@ -227,7 +227,8 @@ def _free_fall(start_s: float, h0_m: float, v0_mps: float = 0.0):
 def test_fall_without_attitude_error_starts_where_the_descent_left_normal_flight():
     """Level hover at 20 m, thrust lost at 60 s (no attitude error, no ERR): the free fall hits at
     62.0 s. The crash window starts where the descent passed the fastest one the vehicle commands
-    (no parameters: 2.5 m/s, + 1 m/s), 0.2 s into the fall, not at the impact."""
+    (no parameters: 2.5 m/s, + 1 m/s), not at the impact; no CTUN.CRt, so on the height track's
+    climb rate, whose 2 s centred smoothing puts it 0.3 s into the fall."""
     fall, hit_s = _free_fall(60.0, 20.0)
     height = lambda t: np.where(t < 60.0, ramp((0, 0), (15, 0), (25, 20), (60, 20))(t), fall(t))  # noqa: E731
     log = story_log(70, height, lifting(14.5, 64.0), arm=(10.0, None),
@@ -240,9 +241,9 @@ def test_fall_without_attitude_error_starts_where_the_descent_left_normal_flight
 
 def test_a_commanded_fast_descent_is_not_the_fall():
     """AUTO: a descent commanded at 4 m/s (CTUN.DCRt, faster than the default limit) from 30 m at
-    50 s; thrust lost at 55 s at 10 m: the fall starts where the descent left the commanded one
-    (the 2 s centred smoothing of the height places it up to 0.4 s early), not at the start of the
-    commanded descent (50 s) nor at the impact (56.1 s)."""
+    50 s; thrust lost at 55 s at 10 m: the fall starts where the descent (CTUN.CRt) left the
+    commanded one by 1 m/s (55.1 s), not at the start of the commanded descent (50 s) nor at the
+    impact (56.1 s)."""
     fall, hit_s = _free_fall(55.0, 10.0, 4.0)
     height = lambda t: np.where(t < 55.0, ramp((0, 0), (15, 0), (25, 30), (50, 30), (55, 10))(t), fall(t))  # noqa: E731
     t = np.arange(0.0, 70, DT).round(6)
@@ -253,7 +254,7 @@ def test_a_commanded_fast_descent_is_not_the_fall():
                     extra={"CTUN": ctun, "IMU": _imu(70, hit_s, lambda t: (t >= 55.0) & (t < hit_s))})
     (flight,) = segment(log)
     assert flight.ending == "crash"
-    assert 54.5 <= flight.crash_window.start_s <= 55.5
+    assert 55.0 <= flight.crash_window.start_s <= 55.3
 
 
 def test_descent_limit_from_the_parameters():
