@@ -16,19 +16,23 @@ beyond ANGLE_MAX), and logs ``ERR 12/1 CRASH_CHECK``; the parachute check logs `
 * a disarm with the vehicle still in the air (``ARM.Method`` CRASH, or high above the ground with
   the motors lifting) — without other evidence this is the ending ``disarmed_in_air``.
 
-The crash window runs from the first evidence of the loss of control to the end of the flight;
-it belongs to no phase and is neither scored nor replayed. Every impact above ``impact_g`` is
-also reported (hard landings included) as an ``impact`` flag.
+The crash window runs from where the loss of control began to the end of the flight: each piece
+of evidence is traced back (:func:`_error_onset`: while the attitude error stays out of the
+flight's normal tracking; :func:`_fall_onset`: while a fall descends faster than commanded) and
+the earliest onset starts the window. It belongs to no phase and is neither scored nor replayed.
+Every impact above ``impact_g`` is also reported (hard landings included) as an ``impact`` flag.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from flightlog import ardupilot
+from flightlog.evaluation import signals
 from flightlog.evaluation.flags import GRAVITY_MSS, Flag, error_records, true_runs
 from flightlog.evaluation.height import HeightTrack
 from flightlog.evaluation.lift import ThrottleTrack
@@ -60,6 +64,14 @@ class CrashParameters:
         An acceleration magnitude this far from 1 g is an impact (3).
     crash_descent_mps : float
         An impact met descending faster than this is a fall (5).
+    fall_margin_mps : float
+        The fall that ends in such an impact began where the descent last rose beyond what was
+        commanded by more than this (1.0): the target climb rate where the altitude loop is in
+        control and logs it, else the fastest descent the vehicle's parameters command
+        (:func:`descent_limit_mps`).
+    default_descent_limit_mps : float
+        That fastest commanded descent when the log holds none of its parameters (2.5, ArduCopter's
+        default PILOT_SPEED_UP, which PILOT_SPEED_DN = 0 means, and PILOT_VELZ_MAX).
     err_after_s : float
         ERR CRASH_CHECK up to this long after the flight still counts (3).
     in_air_height_m : float
@@ -75,6 +87,8 @@ class CrashParameters:
     recover_s: float = 5.0
     impact_g: float = 3.0
     crash_descent_mps: float = 5.0
+    fall_margin_mps: float = 1.0
+    default_descent_limit_mps: float = 2.5
     err_after_s: float = 3.0
     in_air_height_m: float = 1.0
 
@@ -108,25 +122,39 @@ class _Attitude:
 
 def _attitude(log: FlightLog) -> _Attitude | None:
     """Roll, pitch and the attitude error, sorted, from ATT (or ANG, or tlog ATTITUDE)."""
-    for name, r, p, dr, dp, scale in (("ATT", "Roll", "Pitch", "DesRoll", "DesPitch", 1.0),
-                                      ("ANG", "Roll", "Pitch", "DesRoll", "DesPitch", 1.0),
-                                      ("ATTITUDE", "roll", "pitch", "", "", 180.0 / math.pi)):
+    for name, r, p, scale in (("ATT", "Roll", "Pitch", 1.0), ("ANG", "Roll", "Pitch", 1.0),
+                              ("ATTITUDE", "roll", "pitch", 180.0 / math.pi)):
         frame = vehicle_table(log, name)
         if frame is None or r not in frame.columns or p not in frame.columns or len(frame) < 3:
             continue
         t = frame.numbers("time_s")
-        roll = frame.numbers(r) * scale
-        pitch = frame.numbers(p) * scale
-        if dr in frame.columns and dp in frame.columns:
-            e_r = np.abs((frame.numbers(dr) - roll + 180.0) % 360.0 - 180.0)
-            e_p = np.abs(frame.numbers(dp) - pitch)
-            error = np.maximum(e_r, e_p)
-        else:
-            error = np.full(t.shape, np.nan)
-        ok = ~isolated_stamps(t) & np.isfinite(roll) & np.isfinite(pitch)
-        order = np.argsort(t[ok], kind="stable")
-        return _Attitude(t[ok][order], roll[ok][order], pitch[ok][order], error[ok][order])
+        ok = ~isolated_stamps(t) & np.isfinite(frame.numbers(r)) & np.isfinite(frame.numbers(p))
+        order = np.argsort(t, kind="stable")  # as signals.extract orders the same rows
+        t, roll, pitch = t[order], frame.numbers(r)[order] * scale, frame.numbers(p)[order] * scale
+        error = _attitude_error(log, name, t.size)
+        ok = ok[order]
+        return _Attitude(t[ok], roll[ok], pitch[ok], error[ok])
     return None
+
+
+def _attitude_error(log: FlightLog, message: str, n: int) -> np.ndarray:
+    """Largest of |roll / pitch target - attitude| (deg) on the rows of ``message`` sorted by time,
+    from the attitude pairs :mod:`flightlog.evaluation.signals` resolves when both are in
+    ``message`` itself: ATT.DesRoll/DesPitch, or on 3.0/3.1 ATT.RollIn/PitchIn (the pilot's stick)
+    replaced in navigation modes by NTUN.DRol/DPit. NaN where the log holds no target the loop
+    follows (the stick in a navigation mode without NTUN) and without such a pair."""
+    errors = []
+    for axis in ("roll", "pitch"):
+        spec = signals.resolve(log, axis)
+        if spec is None or spec.desired_message != message or not spec.same_message:
+            return np.full(n, np.nan)
+        pair = signals.extract(log, spec)
+        if pair.time_s.size != n:
+            return np.full(n, np.nan)
+        untracked = signals.in_intervals(pair.time_s, [iv for iv in pair.excluded
+                                                       if iv.reason.startswith("placeholder")])
+        errors.append(np.where(untracked, np.nan, np.abs(pair.error)))
+    return np.maximum(errors[0], errors[1])
 
 
 def _unlimited_mask(log: FlightLog, t: np.ndarray) -> np.ndarray:
@@ -219,16 +247,16 @@ def detect_crash(log: FlightLog, liftoff_s: float, end_s: float, *, disarmed: bo
             break
     for t_imp, g, descent in impacts(log, liftoff_s, end_s, track, p):
         if np.isfinite(descent) and descent > p.crash_descent_mps:
-            evidence.append(f"impact {g + 1:.1f} g at {t_imp:.1f} s while falling at {descent:.1f} m/s")
-            starts.append(t_imp)
+            fall_s = _fall_onset(log, track, liftoff_s, t_imp, p)
+            evidence.append(f"impact {g + 1:.1f} g at {t_imp:.1f} s while falling at {descent:.1f} m/s"
+                            + (f" (faster than commanded from {fall_s:.1f} s)" if fall_s < t_imp else ""))
+            starts.append(fall_s)
             break
     if disarmed and disarm_method == ardupilot.ARM_METHOD_CRASH:
         evidence.append(f"disarmed by the crash check (ARM method {disarm_method}) at {end_s:.1f} s")
         starts.append(end_s)
-    if starts:
-        start = float(min(starts))
-        if att is not None:
-            start = _error_onset(att, liftoff_s, start, p)
+    if starts:  # each piece of evidence traced back to where its loss of control began: the earliest
+        start = float(min(_error_onset(att, liftoff_s, s, p) if att is not None else s for s in starts))
         return CrashFinding("crash", start, tuple(evidence))
     if disarmed and _in_air_at(end_s, ground_m, track, throttle, p):
         return CrashFinding("disarmed_in_air", float(end_s),
@@ -303,6 +331,75 @@ def _error_onset(att: _Attitude, liftoff_s: float, start_s: float, p: CrashParam
     normal = p.onset_factor * float(np.median(before)) if before.size >= MIN_NORMAL_SAMPLES else 0.0
     i = walk(i, max(p.onset_floor_deg, normal))
     return float(min(t[i], start_s))
+
+
+#: the parameters (cm/s) of every descent rate ArduCopter's altitude controller is commanded at:
+#: the pilot's (PILOT_SPEED_DN, 0 = PILOT_SPEED_UP; PILOT_VELZ_MAX before 3.6), the navigation's
+#: (WPNAV_SPEED_DN) and the landing's (LAND_SPEED_HIGH, 0 = WPNAV_SPEED_DN; LAND_SPEED)
+_DESCENT_PARAMETERS = ("PILOT_SPEED_DN", "PILOT_VELZ_MAX", "WPNAV_SPEED_DN", "LAND_SPEED_HIGH", "LAND_SPEED")
+
+
+def descent_limit_mps(params: Mapping[str, float], default_mps: float) -> tuple[float, str]:
+    """The fastest descent (m/s) the vehicle's parameters command in any altitude-controlled mode,
+    and which parameter gives it; ``default_mps`` when none is logged (values outside 0.1-20 m/s,
+    and 0 meaning "another parameter's value", are skipped)."""
+    found: list[tuple[float, str]] = []
+    for name in _DESCENT_PARAMETERS:
+        value = params.get(name)
+        if name == "PILOT_SPEED_DN" and value is not None and float(value) == 0.0:
+            value, name = params.get("PILOT_SPEED_UP"), "PILOT_SPEED_UP (PILOT_SPEED_DN = 0)"
+        if value is not None and 10.0 <= abs(float(value)) <= 2000.0:
+            found.append((abs(float(value)) / 100.0, name))
+    return max(found) if found else (default_mps, "default")
+
+
+#: a step longer than this between climb-rate samples (a logging gap) ends the walk back along a fall, s
+FALL_GAP_S = 1.0
+
+
+def _climb(log: FlightLog, track: HeightTrack | None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``(time_s, climb_mps, target_mps)``, sorted, m/s up: the ``climb`` or ``vz`` pair of
+    :mod:`flightlog.evaluation.signals` where the log has one (its actual: the vehicle's own climb
+    rate estimate, unsmoothed, as ArduCopter's thrust-loss check reads it; its target where the
+    altitude loop is in control, NaN elsewhere), else the height track's climb rate with no
+    target."""
+    for axis in ("climb", "vz"):
+        spec = signals.resolve(log, axis)
+        if spec is None:
+            continue
+        pair = signals.extract(log, spec)
+        ok = np.isfinite(pair.time_s) & np.isfinite(pair.actual)
+        if ok.sum() >= MIN_NORMAL_SAMPLES:
+            target = np.where(pair.valid, pair.desired, np.nan)
+            return pair.time_s[ok], pair.actual[ok], target[ok]
+    if track is None:
+        return None
+    return track.time_s, track.climb_mps, np.full(track.time_s.shape, np.nan)
+
+
+def _fall_onset(log: FlightLog, track: HeightTrack | None, liftoff_s: float, impact_s: float,
+                p: CrashParameters) -> float:
+    """Where the fall into an impact at ``impact_s`` began: walk back from the fastest descent
+    just before the impact (0.2-1.5 s, where :func:`impacts` measures it) while the vehicle
+    descends faster than commanded by more than ``fall_margin_mps`` (:func:`_climb`; commanded: the
+    target climb rate where the altitude loop logs one, else :func:`descent_limit_mps`). A descent
+    as fast as commanded is no fall: the onset stays at the impact."""
+    found = _climb(log, track)
+    if found is None:
+        return impact_s
+    t, climb, target = found
+    before = np.flatnonzero((t >= impact_s - 1.5) & (t < impact_s - 0.2) & np.isfinite(climb))
+    if before.size == 0:
+        return impact_s
+    limit_mps, _ = descent_limit_mps(log.params, p.default_descent_limit_mps)
+    commanded = np.where(np.isfinite(target), np.maximum(-target, 0.0), limit_mps)
+    falling = np.nan_to_num(-climb, nan=-np.inf) > commanded + p.fall_margin_mps
+    i = int(before[np.argmin(climb[before])])
+    if not falling[i]:
+        return impact_s
+    while i > 0 and t[i - 1] >= liftoff_s and falling[i - 1] and t[i] - t[i - 1] <= FALL_GAP_S:
+        i -= 1
+    return float(min(t[i], impact_s))
 
 
 def _dt(t: np.ndarray) -> float:
