@@ -148,7 +148,7 @@ def _attitude_error(log: FlightLog, message: str, n: int) -> np.ndarray:
         spec = signals.resolve(log, axis)
         if spec is None or spec.desired_message != message or not spec.same_message:
             return np.full(n, np.nan)
-        pair = signals.extract(log, spec)
+        pair = signals.extract_once(log, spec)
         if pair.time_s.size != n:
             return np.full(n, np.nan)
         untracked = signals.in_intervals(pair.time_s, [iv for iv in pair.excluded
@@ -367,7 +367,7 @@ def _climb(log: FlightLog, track: HeightTrack | None) -> tuple[np.ndarray, np.nd
         spec = signals.resolve(log, axis)
         if spec is None:
             continue
-        pair = signals.extract(log, spec)
+        pair = signals.extract_once(log, spec)
         ok = np.isfinite(pair.time_s) & np.isfinite(pair.actual)
         if ok.sum() >= MIN_NORMAL_SAMPLES:
             target = np.where(pair.valid, pair.desired, np.nan)

@@ -28,7 +28,7 @@ from flightlog.evaluation.phases import (DEFAULT_PHASE_PARAMETERS, Flight, Phase
                                          flights_from_phases, parse_phase_spec, segment_log)
 from flightlog.evaluation.response import AxisResponse, axis_response
 from flightlog.evaluation.signals import (CANDIDATES, DEFAULT_SIGNAL_PARAMETERS, Interval, SignalPair,
-                                          SignalParameters, discover, extract, in_intervals, is_mavlink, pair_flags)
+                                          SignalParameters, discover, extract_once, in_intervals, is_mavlink, pair_flags)
 from flightlog.log import FlightLog
 
 SCHEMA = "flightlog.metrics/1"
@@ -246,7 +246,7 @@ def evaluate(
             raise missing
         issues.append(Issue("no_pairs", str(missing)))
     log_end = log.time_range_s[1]
-    pairs = {axis: extract(log, spec, signal_params, log_end_s=log_end) for axis, spec in specs.items()}
+    pairs = {axis: extract_once(log, spec, signal_params, log_end_s=log_end) for axis, spec in specs.items()}
     seg = segment_log(log, phase_params)
     unscored = tuple(w for f in seg.flights for w in f.unscored)
     pairs = {axis: without(pair, unscored) for axis, pair in pairs.items()}

@@ -751,6 +751,19 @@ def pair_flags(pairs: "dict[str, SignalPair]", params: SignalParameters = DEFAUL
     return flags
 
 
+def extract_once(log: FlightLog, spec: PairSpec, params: SignalParameters = DEFAULT_SIGNAL_PARAMETERS, *,
+                 log_end_s: float | None = None) -> SignalPair:
+    """:func:`extract`, computed once per log, spec and parameters (:attr:`FlightLog.memo`): the
+    crash detector, the step responses and the evaluation read the same pairs. The pair returned
+    is shared: never mutate its arrays."""
+    end = log.time_range_s[1] if log_end_s is None else log_end_s
+    key = ("pair", spec, repr(params), end)  # the parameters hold dicts: their repr is the key
+    memo = log.memo
+    if key not in memo:
+        memo[key] = extract(log, spec, params, log_end_s=end)
+    return memo[key]
+
+
 def discover(log: FlightLog, axes: Iterable[str] | None = None) -> dict[str, PairSpec]:
     """The pair found for each axis (axes without any are left out)."""
     found: dict[str, PairSpec] = {}

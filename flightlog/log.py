@@ -262,6 +262,13 @@ class FlightLog:
             return Messages.of(self.messages).tables
         return self.messages.tables
 
+    @cached_property
+    def memo(self) -> dict:
+        """Results of pure functions of this log, kept so that one command computes each once
+        (the aligned setpoint/actual pairs that the crash detector and the evaluation both read:
+        :func:`flightlog.evaluation.signals.extract_once`). Never mutate what it holds."""
+        return {}
+
     def table(self, name: str) -> Table | None:
         """Message ``name``'s columns as numpy arrays (a :class:`~flightlog.table.Table`:
         ``table[column]``, ``len(table)``, ``table.columns``), or None when the log has none."""

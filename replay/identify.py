@@ -18,16 +18,17 @@ Quantities:
 * thrust curve and battery: MOT_THST_EXPO, MOT_SPIN_MIN/MAX, MOT_BAT_VOLT_MAX/MIN with the
   logged voltage (``parameter`` / ``log``); reported, and used to say how much the thrust per
   throttle drifts over the flight when voltage compensation is off.
-* control effectiveness ``B`` per axis: least squares of the change of the body rate over one
-  sample on the integral of the (lagged) output, both high-pass filtered so the slow part of
-  the disturbance drops out, on samples at >= :data:`MIN_IDENTIFY_RATE_HZ`. Closed-loop data
-  biases plain least squares (the disturbance and the output are correlated through the
-  feedback); the high-pass removes most of that, and the result is only claimed
-  (``identified``) when R^2 >= :data:`MIN_R2` and the standard error is small. Otherwise a
-  ``prior`` from the tuned gains: a rate loop tuned to a crossover ``w_c`` implies
-  ``B = w_c / |P + j w_c D|``, with ``w_c`` in :data:`CROSSOVER_PRIOR_RAD_S`.
-* motor time constant: from the same fit (the lag that fits best) when ``B`` is identified,
-  else a ``prior`` of :data:`MOTOR_TAU_PRIOR_S`.
+* control effectiveness ``B`` per axis: a ``prior`` from the tuned gains: a rate loop tuned to a
+  crossover ``w_c`` implies ``B = w_c / |P + j w_c D|``, with ``w_c`` in
+  :data:`CROSSOVER_PRIOR_RAD_S` (the range in which the flown gains keep the loop stable).
+  ``flightlog.replay.output_error`` then claims (``identified``) the value whose self-replay
+  reproduces the recorded outputs best, where that has a clear minimum. Least squares of the
+  change of the body rate over one sample on the integral of the (lagged) output, high-pass
+  filtered, on samples at >= :data:`MIN_IDENTIFY_RATE_HZ`, is reported in the note but not
+  used: closed-loop data biases it (the disturbance and the output are correlated through the
+  feedback; on known truth at 50 Hz it gave yaw 20.2 +- 1.5 rad/s^2 for a true 16.4).
+* motor time constant: a ``prior`` of :data:`MOTOR_TAU_PRIOR_S` (it stands for the loop and ESC
+  delay too); the least-squares fit's best lag is biased with its effectiveness.
 * mass: a ``prior`` (it does not enter the accelerations; it only sizes the simulated rotors).
 """
 
@@ -503,7 +504,6 @@ def effectiveness(rec: RecordedSignals, windows: Sequence[tuple[float, float]], 
     """Per-axis effectiveness estimates, the motor time constant, and notes."""
     notes: list[str] = []
     out: dict[str, Estimate] = {}
-    lags: list[float] = []
     usable = rec.rates is not None and rec.rate_outputs is not None
     spans: list[tuple[float, float]] = []
     rate_hz = float("nan")
@@ -519,15 +519,11 @@ def effectiveness(rec: RecordedSignals, windows: Sequence[tuple[float, float]], 
             out_t = rec.rate_outputs.at(t, i)
             fit = fit_effectiveness(t, rec.rates.values[:, i], out_t, spans)
         if fit is not None and fit.value > 0 and fit.r2 >= MIN_R2 and fit.standard_error <= MAX_REL_SE * fit.value:
-            spread = [v for v in fit.values_by_lag.values() if v > 0]
-            lo = min(fit.value - 3 * fit.standard_error, min(spread))
-            hi = max(fit.value + 3 * fit.standard_error, max(spread))
-            out[axis] = Estimate(fit.value, max(lo, 0.5 * fit.value), min(hi, 2.0 * fit.value), "rad/s^2",
-                                 "identified",
-                                 f"least squares of high-passed RATE rate change on the lagged {rec.rate_outputs.source} "
-                                 f"({fit.n} samples at {fit.rate_hz:.0f} Hz, R^2 {fit.r2:.2f}, lag {fit.lag_s:g} s)",
-                                 "range: +-3 standard errors and the spread over the lags tried")
-            lags.append(fit.lag_s)
+            # reported, not claimed: the feedback biases it (known truth at 50 Hz: yaw 20.2 +- 1.5 for a
+            # true 16.4), so the prior stands until output error finds a clear minimum
+            why = (f"least squares of high-passed RATE rate change on the lagged {rec.rate_outputs.source} gave "
+                   f"{fit.value:.3g} rad/s^2 ({fit.n} samples at {fit.rate_hz:.0f} Hz, R^2 {fit.r2:.2f}, lag "
+                   f"{fit.lag_s:g} s), not used: closed-loop least squares is biased by the feedback")
         else:
             if fit is not None:
                 why = f"fit R^2 {fit.r2:.2f}, standard error {fit.standard_error / max(abs(fit.value), 1e-9):.0%}"
@@ -537,19 +533,11 @@ def effectiveness(rec: RecordedSignals, windows: Sequence[tuple[float, float]], 
                 why = f"RATE logged at {rate_hz:.0f} Hz"
             else:
                 why = "too few airborne samples"
-            out[axis] = dataclasses.replace(prior, note=f"{why}: {prior.note}")
-    if lags and all(axis in out and out[axis].provenance == "identified" for axis in ("roll", "pitch")):
-        tau = float(np.median(lags))
-        lo, hi = max(0.005, min(lags) - 0.01), max(lags) + 0.01
-        motor = Estimate(max(tau, 0.005), min(lo, max(tau, 0.005)), max(hi, tau), "s", "identified",
-                         "the lag that fits the effectiveness best (median over axes); it stands for the loop and "
-                         "ESC delay too", "resolution 0.01 s; a transport delay is not separable from it at this "
-                         "logging rate (the plant has none)")
-    else:
-        lo, mid, hi = MOTOR_TAU_PRIOR_S
-        motor = Estimate(mid, lo, hi, "s", "prior", "typical multirotor motor and propeller (the loop and ESC "
-                         "delay included)", "identifiable only with fast RATE logging; the plant has no separate "
-                         "transport delay")
+        out[axis] = dataclasses.replace(prior, note=f"{why}: {prior.note}")
+    lo, mid, hi = MOTOR_TAU_PRIOR_S
+    motor = Estimate(mid, lo, hi, "s", "prior", "typical multirotor motor and propeller (the loop and ESC "
+                     "delay included)", "the lag of the least-squares fit is biased with its effectiveness and "
+                     "is not used; the plant has no separate transport delay")
     return out, motor, notes
 
 

@@ -52,9 +52,9 @@ MIN_WINDOW_S = 5.0
 #: the replay starts this long after liftoff and ends this long before touchdown (ground contact), s
 AIRBORNE_MARGIN_S = 2.0
 #: a crash flight is replayed up to this long before its detected loss of control, s: on the shared
-#: logs' six judged crashes the detector's onset lies 0.0-0.8 s after the judged one
-#: (tests/test_detector_vs_truth.py), never before it
-CRASH_LEAD_S = 1.0
+#: logs' six judged crashes the detector's onset lies -0.03 to +0.25 s from the judged one
+#: (tests/test_detector_vs_truth.py); twice the latest of them
+CRASH_LEAD_S = 0.5
 #: smoothing of targets before differentiating them (feed-forward), s
 FF_SMOOTH_S = 1.0
 #: the pilot's largest yaw-rate command when the log does not say (PILOT_Y_RATE / ACRO_YAW_P x 45), deg/s

@@ -15,8 +15,12 @@ its high end (the same fraction of each axis's range in one simulation) at each 
 :data:`DAMPING_LEVELS_PER_S` (aerodynamic damping of the body rates, which the reconstruction
 otherwise leaves as an exogenous disturbance that does not react to the simulated rates), then
 a parabola in log ``B`` through the best point and its neighbours. Claimed (``identified``) only when the
-minimum is inside the grid and clearly deeper than the ends (:data:`MIN_CONTRAST`); the range
-is where the output ratio stays within :data:`RANGE_TOLERANCE` of the minimum. The fit is
+output ratio rises by :data:`MIN_CONTRAST` on *both* sides of the minimum among the candidates
+whose replay flew (:data:`DIVERGED_RATIO`); the range is where the output ratio stays within
+:data:`RANGE_TOLERANCE` of the minimum. On known truth the curve is often flat (50 Hz logs: the
+reconstruction makes every stable ``B`` replay the recorded motion, so the outputs match the
+controller stepped on the recorded state) or keeps falling until the loop diverges (10 Hz):
+neither identifies ``B``, and the prior stands. The fit is
 in-sample: the self-replay fidelity is measured on the flight the effectiveness came from.
 """
 
@@ -35,6 +39,8 @@ GRID_POINTS = 9
 DAMPING_LEVELS_PER_S = ((0.0, 0.0, 0.0), (0.75, 0.75, 3.0), (2.5, 2.5, 10.0))
 #: the worse grid end must be at least this many times the minimum output ratio
 MIN_CONTRAST = 1.3
+#: an output ratio above this is a replay that left the flight (the loop diverged): not a candidate's fit
+DIVERGED_RATIO = 3.0
 #: the range: output ratio within this factor of the minimum
 RANGE_TOLERANCE = 1.1
 
@@ -49,6 +55,22 @@ def _parabola_min(x: np.ndarray, y: np.ndarray, i: int) -> float:
     if a <= 0:
         return float(x1)
     return float(min(max(-b / (2 * a), x0), x2))
+
+
+def _rise_either_side(y: np.ndarray, best: int) -> tuple[float, float]:
+    """The highest output ratio below and above the candidate ``best`` among the contiguous
+    candidates around it whose replay flew (ratio at most :data:`DIVERGED_RATIO`); 0 on a side
+    with none. A minimum is claimed only where the ratio rises on both sides: a curve that keeps
+    falling until the loop diverges (or stays flat) says nothing about ``B``."""
+    flew = np.isfinite(y) & (y <= DIVERGED_RATIO)
+    lo = best
+    while lo > 0 and flew[lo - 1]:
+        lo -= 1
+    hi = best
+    while hi < len(y) - 1 and flew[hi + 1]:
+        hi += 1
+    return (float(np.max(y[lo:best])) if best > lo else 0.0,
+            float(np.max(y[best + 1:hi + 1])) if hi > best else 0.0)
 
 
 def refine_effectiveness(ident: IdentifiedVehicle,
@@ -95,15 +117,30 @@ def refine_effectiveness(ident: IdentifiedVehicle,
         j = int(np.argmin(np.nanmin(np.where(np.isfinite(y_all), y_all, np.nan), axis=1)))
         y = y_all[j]
         best = int(np.nanargmin(np.where(np.isfinite(y), y, np.nan)))
-        ends = max(y[0], y[-1])
         prior = ident.effectiveness[axis]
-        if best in (0, GRID_POINTS - 1) or not (ends >= MIN_CONTRAST * y[best]):
-            eff[axis] = dataclasses.replace(
-                prior, note=prior.note + f"; output error gave no clear minimum (best output ratio {y[best]:.2f} "
-                                         f"at {grid[best, i]:.3g}, ends {y[0]:.2f} / {y[-1]:.2f})")
-            continue
         logx = np.log(grid[:, i])
-        value = math.exp(_parabola_min(logx, np.where(np.isfinite(y), y, 1e6), best))
+        value = math.exp(_parabola_min(logx, np.where(np.isfinite(y), y, 1e6), best)) \
+            if 0 < best < GRID_POINTS - 1 else float(grid[best, i])
+        levels = damping_levels[:, i]
+        left, right = _rise_either_side(y, best)
+        if not (left >= MIN_CONTRAST * y[best] and right >= MIN_CONTRAST * y[best]):
+            # the data do not pin B down: the prior's range stands; its nominal value (and damping
+            # level) for the replay is the candidate nearest the prior's own among those that
+            # reproduce the outputs within the tolerance of the best (a flat curve keeps the prior's)
+            near = np.nonzero(np.isfinite(y) & (y <= RANGE_TOLERANCE * y[best]))[0]
+            pick = int(near[np.argmin(np.abs(logx[near] - math.log(prior.value)))])
+            if pick != best:
+                value = float(grid[pick, i])
+            eff[axis] = Estimate(value, min(prior.low, value), max(prior.high, value), "rad/s^2", "prior",
+                                 prior.source + f"; nominal: {value:.3g}, the candidate nearest it that reproduces "
+                                 f"the outputs within {RANGE_TOLERANCE:g}x of the output-error best (output ratio "
+                                 f"{y[pick]:.2f})", prior.note + f"; output error found no clear minimum (highest "
+                                 f"ratio on either side among the replays that flew {left:.2f} / {right:.2f}): "
+                                 "not a measurement")
+            damping[axis] = Estimate(float(levels[j]), float(levels.min()), float(levels.max()), "1/s", "prior",
+                                     f"the level of the output-error best (levels {', '.join(f'{v:g}' for v in levels)})",
+                                     "not identified: the effectiveness was not")
+            continue
         within = np.nonzero(y <= RANGE_TOLERANCE * y[best])[0]
         low = float(grid[max(within.min() - 1, 0), i])
         high = float(grid[min(within.max() + 1, GRID_POINTS - 1), i])
@@ -113,7 +150,6 @@ def refine_effectiveness(ident: IdentifiedVehicle,
                              f"{len(damping_levels)} damping levels)",
                              f"range: output ratio within {RANGE_TOLERANCE:g}x of the minimum; in-sample "
                              "(measured on the flight it was identified on)")
-        levels = damping_levels[:, i]
         by_level = np.nanmin(np.where(np.isfinite(y_all), y_all, np.nan), axis=1)
         near = levels[by_level <= RANGE_TOLERANCE * by_level[j]]
         damping[axis] = Estimate(float(levels[j]), float(near.min()), float(near.max()), "1/s", "identified",

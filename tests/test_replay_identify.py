@@ -24,6 +24,7 @@ from flightlog.replay import log_replay as log_replay_module
 from flightlog.replay.kernels import lowpass2_delay_s, lowpass2_step, shape_angle, sqrt_controller
 from flightlog.replay.log_replay import replay_log
 from flightlog.replay.mission import fly
+from flightlog.replay.output_error import refine_effectiveness
 from flightlog.replay.estimator import estimator_correction
 from flightlog.replay.frames import ardupilot_style_frames
 from flightlog.replay.recorded import Channel, RecordedSignals, recorded_signals
@@ -156,6 +157,45 @@ def test_effectiveness_claims_hold_within_their_ranges(slow_unknown_replay):
         assert eff[axis].low <= TRUE_B[i] <= eff[axis].high, (axis, eff[axis])
     doc = slow_unknown_replay.to_dict()["vehicle"]["identified"]["estimates"]
     assert {e["provenance"] for e in doc.values()} <= {"log", "parameter", "identified", "prior"}
+
+
+def test_every_claim_holds_the_truth_on_a_fast_log(fast_mission, tmp_path_factory):
+    """At 50 Hz the output-error curve is flat (every stable B replays the recorded motion, so the
+    outputs are the controller's on the recorded state) and least squares is closed-loop biased:
+    nothing may be claimed that the truth falls outside of. Before stop 19 this log claimed pitch
+    10 [4, 278] and yaw 20.2 [17.6, 20.6] (least squares) for a true 308 and 16.4."""
+    log = _without_vehicle(fast_mission, tmp_path_factory.mktemp("ident") / "fast.bin")
+    ident = replay_log(log, mode="attitude", controllers=["as_flown"], spreads=False).identified
+    for i, axis in enumerate(("roll", "pitch", "yaw")):
+        est = ident.effectiveness[axis]
+        assert est.low <= TRUE_B[i] <= est.high, (axis, est)
+        assert est.provenance == "prior" and "no clear minimum" in est.note, (axis, est)
+    lag = ident.motor_time_constant
+    assert lag.provenance == "prior" and lag.low <= VEHICLE.motor_time_constant_s <= lag.high
+
+
+def test_output_error_claims_only_a_minimum_that_rises_on_both_sides(slow_unknown_replay):
+    """Known curves of output ratio against B: a minimum rising on both sides (roll, at 300) is
+    identified; one that keeps falling until the loop diverges (pitch) and a flat one (yaw) are
+    not: the prior's range stands, and a flat curve keeps the value nearest the prior's."""
+    ident = slow_unknown_replay.identified
+
+    def ratios(b, damping):
+        roll = 0.2 + 0.3 * math.log(b[0] / 300.0) ** 2
+        pitch = 100.0 if b[1] > 1000.0 else 1.0 / (1.0 + b[1] / 50.0)
+        yaw = 100.0 if b[2] > 1000.0 else 0.1
+        return [roll, pitch, yaw]
+
+    refined, _ = refine_effectiveness(ident, ratios)
+    eff = refined.effectiveness
+    assert eff["roll"].provenance == "identified" and eff["roll"].value == pytest.approx(300.0, rel=0.1)
+    for axis in ("pitch", "yaw"):
+        assert eff[axis].provenance == "prior", eff[axis]
+        assert eff[axis].low <= ident.effectiveness[axis].low and eff[axis].high >= ident.effectiveness[axis].high
+    prior_yaw = ident.effectiveness["yaw"].value
+    grid_step = (math.log(ident.effectiveness["yaw"].high * 2) - math.log(ident.effectiveness["yaw"].low / 4)) / 8
+    assert abs(math.log(eff["yaw"].value / prior_yaw)) <= grid_step / 2 + 1e-9
+    assert refined.rate_damping["pitch"].provenance == "prior"
 
 
 # ----------------------------------------------------------------------------- reconstruction
