@@ -28,7 +28,8 @@ from flightlog.evaluation.phases import (DEFAULT_PHASE_PARAMETERS, Flight, Phase
                                          flights_from_phases, parse_phase_spec, segment_log)
 from flightlog.evaluation.response import AxisResponse, axis_response
 from flightlog.evaluation.signals import (CANDIDATES, DEFAULT_SIGNAL_PARAMETERS, Interval, SignalPair,
-                                          SignalParameters, discover, extract, in_intervals, is_mavlink, pair_flags)
+                                          SignalParameters, discover, extract, in_intervals, is_mavlink, pair_flags,
+                                          rate_shortfall)
 from flightlog.log import FlightLog
 
 SCHEMA = "flightlog.metrics/1"
@@ -147,13 +148,15 @@ class Evaluation:
                     d["excluded_s"] = _union_length(m.excluded)
                     for key in ("excluded", "excluded_reasons", "gaps"):
                         d.pop(key)
-                    d["percent_frame_dependent"] = d["percent_frame_dependent"] or ""
+                    for key in ("percent_frame_dependent", "withheld"):
+                        d[key] = d[key] or ""
                     row.update(d)
                     rows.append(row)
         columns = ["flight", "ending", "flags", "phase", "phase_start_s", "phase_end_s", "source", "axis", "quantity",
                    "unit", "desired", "actual", "scale", "desired_scale", "n", "coverage", "excluded_s",
                    "mean_abs_error", "std_error", "percent_of_mean_actual", "percent_basis", "percent_denominator",
-                   "percent_frame_dependent", "bias", "rmse", "max_abs_error", "p95_abs_error", "mean_abs_actual"]
+                   "percent_frame_dependent", "bias", "rmse", "max_abs_error", "p95_abs_error", "mean_abs_actual",
+                   "withheld"]
         return pd.DataFrame(rows, columns=columns)
 
 
@@ -265,13 +268,19 @@ def evaluate(
         if not pair.valid.any():
             issues.append(Issue("pair_inactive", f"{pair.spec.desired} vs {pair.spec.actual}: no sample with "
                                                   f"the {pair.spec.loop} loop in control"))
+    # a pair too slow for its loop gets no number (the low_rate flag says so): its samples describe
+    # the samples, not the loop, and a cross-message pair's interpolation error is then of the
+    # size of the tracking error itself
+    withheld = {a: (f"{p.spec.desired} vs {p.spec.actual} {why}" if (why := rate_shortfall(p, signal_params)) else "")
+                for a, p in pairs.items()}
     results = []
     for flight in flights:
         denominators = {a: mean_abs_actual(pairs[a], flight.phases) for a in pairs} if percent_basis == "flight" \
             else {a: None for a in pairs}
         phase_results = tuple(
             PhaseEvaluation(ph, tuple(window_metrics(pairs[a], ph.start_s, ph.end_s, metric_params,
-                                                     denominator=denominators[a]) for a in pairs))
+                                                     denominator=denominators[a], withheld=withheld[a])
+                                      for a in pairs))
             for ph in flight.phases)
         resp = tuple(axis_response(pairs[a], flight.start_s, flight.end_s) for a in pairs) if responses else ()
         results.append(FlightEvaluation(flight, phase_results, resp))

@@ -16,7 +16,9 @@ For the valid samples k with ``start_s <= t_k < end_s`` and ``e_k = desired_k - 
 * ``n`` = number of samples used; ``coverage`` = n * nominal sample interval / window length,
   clipped to [0, 1] (the fraction of the window with valid samples)
 
-Every statistic of an empty window is NaN (``None`` in JSON) and ``n = 0``.
+Every statistic of an empty window is NaN (``None`` in JSON) and ``n = 0``. A pair logged too
+slowly to resolve its loop (:func:`flightlog.evaluation.signals.rate_shortfall`) gets no statistic
+at all: ``n`` still counts its samples and ``withheld`` says why.
 """
 
 from __future__ import annotations
@@ -143,6 +145,8 @@ class AxisMetrics:
         That denominator (the pair's unit).
     percent_frame_dependent : str
         Why the percentage depends on the reference frame ("" when it does not).
+    withheld : str
+        Why no statistic is given although the window has samples ("" when they are given).
     """
 
     axis: str
@@ -161,6 +165,7 @@ class AxisMetrics:
     percent_basis: str = "phase"
     percent_denominator: float = float("nan")
     percent_frame_dependent: str = ""
+    withheld: str = ""
 
     @property
     def n(self) -> int:
@@ -175,7 +180,8 @@ class AxisMetrics:
                "gaps": [iv.to_list() for iv in self.gaps]}
         out.update({k: v for k, v in self.stats.to_dict().items() if k != "n"})
         out.update({"percent_basis": self.percent_basis, "percent_denominator": self.percent_denominator,
-                    "percent_frame_dependent": self.percent_frame_dependent or None})
+                    "percent_frame_dependent": self.percent_frame_dependent or None,
+                    "withheld": self.withheld or None})
         return out
 
 
@@ -200,12 +206,14 @@ def _gaps(time_s: np.ndarray, start_s: float, end_s: float, dt: float) -> tuple[
 
 def window_metrics(pair: SignalPair, start_s: float, end_s: float,
                    params: MetricParameters = DEFAULT_METRIC_PARAMETERS, *,
-                   denominator: float | None = None) -> AxisMetrics:
+                   denominator: float | None = None, withheld: str = "") -> AxisMetrics:
     """Metrics of ``pair`` over its valid samples with ``start_s <= time_s < end_s``.
 
     ``denominator`` (mean |actual| of the whole flight, :func:`mean_abs_actual`) makes the
     percentage use the paper's one-denominator-per-flight convention; without it the window's
-    own mean |actual| is used.
+    own mean |actual| is used. ``withheld`` (why the pair cannot support a tracking metric, e.g.
+    :func:`flightlog.evaluation.signals.rate_shortfall`) gives every statistic as NaN, keeping
+    ``n`` and the coverage.
     """
     inside = pair.window(start_s, end_s)
     use = inside & pair.valid
@@ -217,6 +225,8 @@ def window_metrics(pair: SignalPair, start_s: float, end_s: float,
         percent = (stats.mean_abs_error / denom * 100.0 if np.isfinite(denom) and denom > params.floor(spec.unit)
                    else _NAN)
         stats = replace(stats, percent_of_mean_actual=percent)
+    if withheld:
+        stats = ErrorStats(stats.n, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN)
     length = end_s - start_s
     if length > 0 and np.isfinite(pair.nominal_dt_s):
         coverage = float(min(1.0, stats.n * pair.nominal_dt_s / length))
@@ -230,6 +240,7 @@ def window_metrics(pair: SignalPair, start_s: float, end_s: float,
         stats=stats, coverage=coverage, excluded=_clip(pair.excluded, start_s, end_s),
         gaps=_gaps(pair.time_s[inside], start_s, end_s, pair.nominal_dt_s),
         percent_basis=basis, percent_denominator=float(denom), percent_frame_dependent=spec.frame_dependent,
+        withheld=withheld if stats.n else "",
     )
 
 

@@ -80,7 +80,8 @@ class SignalParameters:
         (0.5 m, 0.3 m/s).
     min_rate_hz : dict
         Per quantity, the lowest pair rate that resolves its loop; slower pairs are flagged
-        ``low_rate`` (angle and rate 4 Hz, position / altitude / velocity 2 Hz).
+        ``low_rate`` and get no tracking metric (angle and rate 4 Hz, position / altitude /
+        velocity 2 Hz).
     """
 
     mode_settle_s: float = 1.0
@@ -734,17 +735,26 @@ def extract(log: FlightLog, spec: PairSpec, params: SignalParameters = DEFAULT_S
                       excluded=_merge(intervals + inactive), nominal_dt_s=dt)
 
 
+def rate_shortfall(pair: SignalPair, params: SignalParameters = DEFAULT_SIGNAL_PARAMETERS) -> str:
+    """Why ``pair`` is logged too slowly to resolve its loop ("" when it is not): below
+    :attr:`SignalParameters.min_rate_hz` for its quantity. Its samples then describe the samples,
+    not the loop, so no tracking metric of it is given (:func:`flightlog.evaluation.document.evaluate`)."""
+    need = params.min_rate_hz.get(pair.spec.quantity)
+    if need is None or not pair.time_s.size or not np.isfinite(pair.rate_hz) or pair.rate_hz >= need:
+        return ""
+    return f"at {pair.rate_hz:.2g} Hz: too slow to resolve the {pair.spec.loop} loop (needs {need:g} Hz)"
+
+
 def pair_flags(pairs: "dict[str, SignalPair]", params: SignalParameters = DEFAULT_SIGNAL_PARAMETERS) -> list[Flag]:
     """``low_rate`` flags for pairs logged too slowly to resolve their loop, and
     ``placeholder_setpoint`` flags for every placeholder interval of every pair."""
     flags: list[Flag] = []
     for pair in pairs.values():
         spec = pair.spec
-        need = params.min_rate_hz.get(spec.quantity)
-        if need is not None and np.isfinite(pair.rate_hz) and pair.rate_hz < need and pair.time_s.size:
+        slow = rate_shortfall(pair, params)
+        if slow:
             flags.append(Flag("low_rate", float(pair.time_s[0]), float(pair.time_s[-1]),
-                              f"{spec.desired} vs {spec.actual} at {pair.rate_hz:.2g} Hz: too slow to resolve the "
-                              f"{spec.loop} loop (needs {need:g} Hz); its numbers describe the samples, not the loop"))
+                              f"{spec.desired} vs {spec.actual} {slow}; its tracking metrics are not given"))
         for iv in pair.excluded:
             if iv.reason.startswith("placeholder"):
                 flags.append(Flag("placeholder_setpoint", iv.start_s, iv.end_s, f"{spec.axis}: {iv.reason}"))

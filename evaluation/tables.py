@@ -79,6 +79,21 @@ def _render(headers: list[str], rows: list[list[str]]) -> list[str]:
     return out
 
 
+def _withheld_lines(flight: FlightEvaluation, axes: list[str]) -> list[str]:
+    """Why cells with samples show "-": the pair cannot support a metric."""
+    lines = []
+    for a in axes:
+        whys: dict[str, list[str]] = {}
+        for pe in flight.phases:
+            m = pe.axis(a)
+            if m is None:
+                continue
+            if m.withheld:
+                whys.setdefault(m.withheld, []).append(pe.phase.name)
+        lines += [f"  {a}: no number in {', '.join(names)}: {why}" for why, names in whys.items()]
+    return lines
+
+
 def flight_tables(flight: FlightEvaluation) -> str:
     """The tables of one flight as text."""
     f = flight.flight
@@ -122,6 +137,7 @@ def flight_tables(flight: FlightEvaluation) -> str:
                          if (m := pe.axis(a)) is not None and m.percent_frame_dependent})
         if marked:
             lines.append("  * % depends on the frame (" + "; ".join(marked) + ")")
+        lines += _withheld_lines(flight, present)
     return "\n".join(lines)
 
 

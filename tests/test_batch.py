@@ -261,5 +261,8 @@ def test_real_logs_with_junk_give_a_complete_database(tmp_path, real_logs_dir, c
     document = json.loads(capsys.readouterr().out)
     assert code == 0
     assert len(document["groups"]) >= 5
-    assert all(g["flights"] >= 1 and g["metrics"] for g in document["groups"])
+    # the three telemetry logs hold only attitude pairs at 1-4 Hz, too slow for the loop (low_rate):
+    # their groups get no metric; every other group has flights and metrics
+    scored = [g for g in document["groups"] if not all(log["name"].endswith(".tlog") for log in g["logs"])]
+    assert len(scored) >= 5 and all(g["flights"] >= 1 and g["metrics"] for g in scored)
     assert len(document["failures"]) == len(failures)

@@ -289,3 +289,4 @@ def test_stats_identities_property():
         np.testing.assert_allclose(np.cos(np.radians(a)), np.cos(np.radians(e)), atol=1e-9)
 
     check()
+
