@@ -148,7 +148,7 @@ class Evaluation:
                     d["excluded_s"] = _union_length(m.excluded)
                     for key in ("excluded", "excluded_reasons", "gaps"):
                         d.pop(key)
-                    for key in ("percent_frame_dependent", "withheld"):
+                    for key in ("percent_frame_dependent", "withheld", "percent_withheld"):
                         d[key] = d[key] or ""
                     row.update(d)
                     rows.append(row)
@@ -156,7 +156,7 @@ class Evaluation:
                    "unit", "desired", "actual", "scale", "desired_scale", "n", "coverage", "excluded_s",
                    "mean_abs_error", "std_error", "percent_of_mean_actual", "percent_basis", "percent_denominator",
                    "percent_frame_dependent", "bias", "rmse", "max_abs_error", "p95_abs_error", "mean_abs_actual",
-                   "withheld"]
+                   "withheld", "percent_withheld"]
         return pd.DataFrame(rows, columns=columns)
 
 

@@ -8,7 +8,10 @@ For the valid samples k with ``start_s <= t_k < end_s`` and ``e_k = desired_k - 
 * ``percent_of_mean_actual`` = mean |e_k| / D * 100   (column 3) with the denominator D the mean
   |actual| — by default (``percent_basis = "flight"``, the paper's Tables I-II) over the valid
   samples of the whole flight, one D for all its phases; with ``"phase"`` over the window's own
-  samples. ``None`` when D <= :attr:`MetricParameters.min_mean_abs_actual` for the pair's unit.
+  samples. ``None`` when D <= :attr:`MetricParameters.min_mean_abs_actual` for the pair's unit,
+  and ``None`` when D is smaller than the mean |error| (the percentage would exceed 100 %):
+  the axis did not move beyond its own tracking error (a hover's roll, a rate around 0), so the
+  ratio measures noise, not tracking; ``percent_withheld`` says which and why.
   Cells whose D depends on the reference frame (positions relative to the EKF origin or home,
   headings) say so in ``percent_frame_dependent``
 * ``bias`` = mean e_k, ``rmse`` = sqrt(mean e_k^2), ``max_abs_error`` = max |e_k|,
@@ -147,6 +150,8 @@ class AxisMetrics:
         Why the percentage depends on the reference frame ("" when it does not).
     withheld : str
         Why no statistic is given although the window has samples ("" when they are given).
+    percent_withheld : str
+        Why the percentage is not given although the error is ("" when it is, or when nothing is).
     """
 
     axis: str
@@ -166,6 +171,7 @@ class AxisMetrics:
     percent_denominator: float = float("nan")
     percent_frame_dependent: str = ""
     withheld: str = ""
+    percent_withheld: str = ""
 
     @property
     def n(self) -> int:
@@ -181,7 +187,7 @@ class AxisMetrics:
         out.update({k: v for k, v in self.stats.to_dict().items() if k != "n"})
         out.update({"percent_basis": self.percent_basis, "percent_denominator": self.percent_denominator,
                     "percent_frame_dependent": self.percent_frame_dependent or None,
-                    "withheld": self.withheld or None})
+                    "withheld": self.withheld or None, "percent_withheld": self.percent_withheld or None})
         return out
 
 
@@ -202,6 +208,18 @@ def _gaps(time_s: np.ndarray, start_s: float, end_s: float, dt: float) -> tuple[
     step = np.diff(t)
     big = np.flatnonzero(step > 3 * dt)
     return tuple(Interval(float(t[i]), float(t[i + 1]), "no samples") for i in big)
+
+
+def _percent_withheld(stats: ErrorStats, denom: float, unit: str, params: MetricParameters) -> str:
+    """Why the percentage of ``stats`` over the denominator ``denom`` is not given ("" when it is)."""
+    if not np.isfinite(stats.mean_abs_error):
+        return ""
+    if not np.isfinite(denom) or denom <= params.floor(unit):
+        return f"mean |actual| {denom:.3g} {unit} is at most {params.floor(unit):g} {unit}: no ratio to near zero"
+    if denom < stats.mean_abs_error:
+        return (f"mean |actual| {denom:.3g} {unit} is smaller than the mean |error| {stats.mean_abs_error:.3g} "
+                f"{unit}: the axis did not move beyond its own tracking error, the ratio would measure noise")
+    return ""
 
 
 def window_metrics(pair: SignalPair, start_s: float, end_s: float,
@@ -225,8 +243,12 @@ def window_metrics(pair: SignalPair, start_s: float, end_s: float,
         percent = (stats.mean_abs_error / denom * 100.0 if np.isfinite(denom) and denom > params.floor(spec.unit)
                    else _NAN)
         stats = replace(stats, percent_of_mean_actual=percent)
+    why_percent = _percent_withheld(stats, denom, spec.unit, params)
+    if why_percent:
+        stats = replace(stats, percent_of_mean_actual=_NAN)
     if withheld:
         stats = ErrorStats(stats.n, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN)
+        why_percent = ""
     length = end_s - start_s
     if length > 0 and np.isfinite(pair.nominal_dt_s):
         coverage = float(min(1.0, stats.n * pair.nominal_dt_s / length))
@@ -240,7 +262,7 @@ def window_metrics(pair: SignalPair, start_s: float, end_s: float,
         stats=stats, coverage=coverage, excluded=_clip(pair.excluded, start_s, end_s),
         gaps=_gaps(pair.time_s[inside], start_s, end_s, pair.nominal_dt_s),
         percent_basis=basis, percent_denominator=float(denom), percent_frame_dependent=spec.frame_dependent,
-        withheld=withheld if stats.n else "",
+        withheld=withheld if stats.n else "", percent_withheld=why_percent,
     )
 
 

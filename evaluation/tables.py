@@ -80,17 +80,29 @@ def _render(headers: list[str], rows: list[list[str]]) -> list[str]:
 
 
 def _withheld_lines(flight: FlightEvaluation, axes: list[str]) -> list[str]:
-    """Why cells with samples show "-": the pair cannot support a metric."""
+    """Why cells with samples show "-": the pair cannot support a metric, or its % would be
+    meaningless (the JSON has each cell's full reason)."""
     lines = []
     for a in axes:
         whys: dict[str, list[str]] = {}
+        noise, floor = [], []
         for pe in flight.phases:
             m = pe.axis(a)
             if m is None:
                 continue
             if m.withheld:
                 whys.setdefault(m.withheld, []).append(pe.phase.name)
+            elif m.percent_withheld:
+                (floor if "at most" in m.percent_withheld else noise).append((pe.phase.name, m))
         lines += [f"  {a}: no number in {', '.join(names)}: {why}" for why, names in whys.items()]
+        if noise:
+            m0 = noise[0][1]
+            errs = ", ".join(f"{n} {_num(m.stats.mean_abs_error)}" for n, m in noise)
+            lines.append(f"  {a} %: not given (mean |error| {errs} {m0.unit} > mean |actual| "
+                         f"{_num(m0.percent_denominator)} {m0.unit}): the axis did not move beyond its own "
+                         f"tracking error, the ratio would measure noise")
+        if floor:
+            lines.append(f"  {a} %: not given in {', '.join(n for n, _ in floor)}: mean |actual| near zero")
     return lines
 
 

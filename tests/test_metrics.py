@@ -290,3 +290,25 @@ def test_stats_identities_property():
 
     check()
 
+
+def test_no_percentage_when_the_axis_does_not_move_beyond_its_error():
+    """A hover's roll: target and actual wander +-0.3 deg around level, the error is as large as the
+    motion. mean |e| / mean |actual| is then > 100 % and measures noise: withheld, with the reason;
+    the error itself is still given. An axis that moves (a +-10 deg manoeuvre) keeps its %."""
+    rng = np.random.default_rng(4)
+    t = np.arange(0, 60, 0.1)
+    hover_des, hover = rng.normal(0, 0.3, t.size), rng.normal(0, 0.3, t.size)
+    log = _log({"ATT": _att(t, hover_des, hover)})
+    m = window_metrics(extract(log, _spec("roll", "ATT"), NO_SETTLE), 0, 60)
+    assert m.stats.mean_abs_error == pytest.approx(np.mean(np.abs(hover_des - hover)))
+    assert math.isnan(m.stats.percent_of_mean_actual)
+    assert "did not move beyond its own tracking error" in m.percent_withheld
+    assert m.to_dict()["percent_of_mean_actual"] != m.to_dict()["percent_of_mean_actual"]  # NaN (None in JSON)
+    assert m.to_dict()["percent_withheld"] == m.percent_withheld
+    flight_basis = window_metrics(extract(log, _spec("roll", "ATT"), NO_SETTLE), 0, 60,
+                                  denominator=float(np.mean(np.abs(hover))))
+    assert math.isnan(flight_basis.stats.percent_of_mean_actual) and flight_basis.percent_withheld
+    moving_des = 10 * np.sign(np.sin(t / 3))
+    log = _log({"ATT": _att(t, moving_des, moving_des + rng.normal(0, 0.3, t.size))})
+    m = window_metrics(extract(log, _spec("roll", "ATT"), NO_SETTLE), 0, 60)
+    assert 1.0 < m.stats.percent_of_mean_actual < 5.0 and m.percent_withheld == ""
