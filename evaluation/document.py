@@ -251,7 +251,7 @@ def evaluate(
     log_end = log.time_range_s[1]
     pairs = {axis: extract(log, spec, signal_params, log_end_s=log_end) for axis, spec in specs.items()}
     seg = segment_log(log, phase_params)
-    unscored = tuple(w for f in seg.flights for w in f.unscored)
+    unscored = tuple(w for f in seg.flights for w in f.unscored) + on_the_ground(seg.flights)
     pairs = {axis: without(pair, unscored) for axis, pair in pairs.items()}
     extra = pair_flags(pairs, signal_params)
     if override_phases is not None:
@@ -286,6 +286,21 @@ def evaluate(
         results.append(FlightEvaluation(flight, phase_results, resp))
     return Evaluation(log=log, flights=tuple(results), pairs=pairs, issues=tuple(issues),
                       phases_overridden=overrides is not None, flags=outside, percent_basis=percent_basis)
+
+
+def on_the_ground(flights: Sequence[Flight]) -> tuple[Interval, ...]:
+    """The ground time inside each flight's phases: from the flight's start to its liftoff (the
+    takeoff phase opens before it) and from its touchdown to its end (the land phase closes after
+    it). The ground, not the controller, holds the vehicle there: a height target below the
+    ground, an attitude target against the legs are not tracking errors, so no pair is scored
+    there (a touchdown bounce included)."""
+    out = []
+    for f in flights:
+        if np.isfinite(f.liftoff_s) and f.liftoff_s > f.start_s:
+            out.append(Interval(f.start_s, f.liftoff_s, f"on the ground before the liftoff at {f.liftoff_s:.1f} s"))
+        if np.isfinite(f.touchdown_s) and f.end_s > f.touchdown_s:
+            out.append(Interval(f.touchdown_s, f.end_s, f"on the ground after the touchdown at {f.touchdown_s:.1f} s"))
+    return tuple(out)
 
 
 def without(pair: SignalPair, windows: Sequence[Interval]) -> SignalPair:

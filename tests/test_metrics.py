@@ -242,10 +242,33 @@ def test_evaluate_typed_api_and_frame():
     assert list(series.columns) == ["time_s", "desired", "actual", "error", "valid"]
     assert series["error"].to_numpy() == pytest.approx(0.5)
     assert {r.axis for r in fe.responses} == set(result.pairs)
-    # The phases partition the flight's evaluated window and every sample is in exactly one phase.
+    # The phases partition the flight's evaluated window and every airborne sample is in exactly
+    # one phase (the ground time before liftoff and after touchdown inside the phases is not scored).
     n_total = sum(pe.axis("roll").n for pe in fe.phases)
-    first, last = fe.phases[0].phase.start_s, fe.phases[-1].phase.end_s
+    first = max(fe.phases[0].phase.start_s, fe.flight.liftoff_s)
+    last = min(fe.phases[-1].phase.end_s, fe.flight.touchdown_s)
     assert n_total == int(((series.time_s >= first) & (series.time_s < last)).sum())
+
+
+def test_ground_time_inside_the_phases_is_not_scored():
+    """The takeoff phase opens before liftoff and the land phase closes after touchdown; on the
+    ground the vehicle cannot follow a height target that keeps sinking below the ground (LAND
+    descends until the land detector trips) nor an attitude target against its legs. Those
+    samples are excluded with the reason; the land phase keeps the in-air error (0.25 m)."""
+    from flightlog.evaluation import evaluate
+
+    log = _flight_log()
+    ctun = log.messages["CTUN"]
+    t = ctun["time_s"].to_numpy()
+    # after the touchdown (LAND_COMPLETE at 106 s) the target drifts below the ground at 2 m/s
+    ctun["DAlt"] = np.where(t >= 106.0, -2.0 * (t - 106.0), ctun["DAlt"].to_numpy())
+    fe = evaluate(log, responses=False).flights[0]
+    assert fe.flight.touchdown_s == pytest.approx(106.0) and fe.phase("land").phase.end_s > 106.5
+    land = fe.phase("land").axis("alt")
+    assert land.stats.mean_abs_error == pytest.approx(0.25, abs=1e-6) and land.stats.max_abs_error < 0.3
+    assert any(r.startswith("on the ground after the touchdown") for r in land.to_dict()["excluded_reasons"])
+    takeoff = fe.phase("takeoff").axis("alt")
+    assert any(r.startswith("on the ground before the liftoff") for r in takeoff.to_dict()["excluded_reasons"])
 
 
 def test_evaluate_with_overrides_and_missing_pairs():
