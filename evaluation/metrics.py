@@ -4,7 +4,8 @@ For the valid samples k with ``start_s <= t_k < end_s`` and ``e_k = desired_k - 
 (angles wrapped to (-180, 180]):
 
 * ``mean_abs_error``  = mean |e_k|                          (paper Tables I-III, column 1)
-* ``std_error``       = std(e_k), ddof = 0                   (column 2)
+* ``std_error``       = std(e_k), ddof = 0                   (column 2); NaN from a single sample
+  (its ddof-0 spread is 0 by construction, not a measured consistency)
 * ``percent_of_mean_actual`` = mean |e_k| / D * 100   (column 3) with the denominator D the mean
   |actual| — by default (``percent_basis = "flight"``, the paper's Tables I-II) over the valid
   samples of the whole flight, one D for all its phases; with ``"phase"`` over the window's own
@@ -111,7 +112,7 @@ def error_stats(desired: np.ndarray, actual: np.ndarray, *, angle: bool = False,
     return ErrorStats(
         n=n,
         mean_abs_error=mean_abs,
-        std_error=float(e.std(ddof=0)),
+        std_error=float(e.std(ddof=0)) if n >= 2 else _NAN,
         percent_of_mean_actual=percent,
         bias=float(e.mean()),
         rmse=float(np.sqrt(np.mean(e * e))),

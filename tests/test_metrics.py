@@ -304,7 +304,10 @@ def test_stats_identities_property():
         e = np.asarray(errors)
         actual = np.full(e.size, 100.0 + offset)
         s = error_stats(actual + e, actual, unit="m")
-        assert s.rmse ** 2 == pytest.approx(s.std_error ** 2 + s.bias ** 2, rel=1e-9, abs=1e-9)
+        if e.size >= 2:
+            assert s.rmse ** 2 == pytest.approx(s.std_error ** 2 + s.bias ** 2, rel=1e-9, abs=1e-9)
+        else:  # one sample has no spread to report
+            assert math.isnan(s.std_error) and s.rmse == pytest.approx(abs(s.bias))
         assert s.mean_abs_error <= s.rmse + 1e-9 and s.rmse <= s.max_abs_error + 1e-9
         assert s.p95_abs_error <= s.max_abs_error + 1e-12
         a = wrap_deg(e)
@@ -335,3 +338,13 @@ def test_no_percentage_when_the_axis_does_not_move_beyond_its_error():
     log = _log({"ATT": _att(t, moving_des, moving_des + rng.normal(0, 0.3, t.size))})
     m = window_metrics(extract(log, _spec("roll", "ATT"), NO_SETTLE), 0, 60)
     assert 1.0 < m.stats.percent_of_mean_actual < 5.0 and m.percent_withheld == ""
+
+
+def test_one_sample_has_no_standard_deviation():
+    """A phase that keeps one valid sample (the rest excluded) has a mean |error| of that sample,
+    but no spread: std ddof 0 of one value is 0 by construction, which would read as a perfectly
+    steady error. It is NaN; from two samples on it is computed."""
+    one = error_stats(np.array([2.0]), np.array([1.0]), unit="m")
+    assert one.n == 1 and one.mean_abs_error == pytest.approx(1.0) and math.isnan(one.std_error)
+    two = error_stats(np.array([2.0, 3.0]), np.array([1.0, 1.0]), unit="m")
+    assert two.std_error == pytest.approx(0.5)
