@@ -79,21 +79,33 @@ def _render(headers: list[str], rows: list[list[str]]) -> list[str]:
     return out
 
 
+def _main_exclusion(m) -> str:
+    """The reason that excludes most of an empty window ("nothing logged" without any)."""
+    covered: dict[str, float] = {}
+    for iv in m.excluded:
+        covered[iv.reason] = covered.get(iv.reason, 0.0) + (iv.end_s - iv.start_s)
+    return max(covered, key=covered.get) if covered else "nothing logged there"
+
+
 def _withheld_lines(flight: FlightEvaluation, axes: list[str]) -> list[str]:
-    """Why cells with samples show "-": the pair cannot support a metric, or its % would be
-    meaningless (the JSON has each cell's full reason)."""
+    """Why cells show "-": no valid sample (the main exclusion), the pair cannot support a metric,
+    or its % would be meaningless (the JSON has each cell's full reason)."""
     lines = []
     for a in axes:
         whys: dict[str, list[str]] = {}
+        empty: dict[str, list[str]] = {}
         noise, floor = [], []
         for pe in flight.phases:
             m = pe.axis(a)
             if m is None:
                 continue
-            if m.withheld:
+            if m.n == 0 and m.end_s > m.start_s:
+                empty.setdefault(_main_exclusion(m), []).append(pe.phase.name)
+            elif m.withheld:
                 whys.setdefault(m.withheld, []).append(pe.phase.name)
             elif m.percent_withheld:
                 (floor if "at most" in m.percent_withheld else noise).append((pe.phase.name, m))
+        lines += [f"  {a}: no sample in {', '.join(names)}: {why}" for why, names in empty.items()]
         lines += [f"  {a}: no number in {', '.join(names)}: {why}" for why, names in whys.items()]
         if noise:
             m0 = noise[0][1]

@@ -348,3 +348,16 @@ def test_one_sample_has_no_standard_deviation():
     assert one.n == 1 and one.mean_abs_error == pytest.approx(1.0) and math.isnan(one.std_error)
     two = error_stats(np.array([2.0, 3.0]), np.array([1.0, 1.0]), unit="m")
     assert two.std_error == pytest.approx(0.5)
+
+
+def test_tables_say_why_a_cell_has_no_sample():
+    """STABILIZE has no altitude loop: CTUN.DAlt is not a target there, the height cells are "-"
+    and the table says why under it (the main exclusion of each empty cell)."""
+    from dataclasses import replace as _replace
+
+    from flightlog.evaluation import evaluate
+    from flightlog.evaluation.tables import format_tables
+
+    log = _replace(_flight_log(), modes=(ModeChange(1.0, 0, "STABILIZE"),))
+    text = format_tables(evaluate(log, responses=False))
+    assert "alt: no sample in takeoff, flight, land: mode STABILIZE has no z loop" in text
