@@ -514,3 +514,20 @@ def test_a_low_rate_pair_gets_no_number_only_the_reason():
     fast = evaluate(tlog(10.0), overrides="takeoff=1:10,flight=10:50,land=50:59", responses=False)
     m = fast.flights[0].phase("flight").axis("roll")
     assert m.stats.mean_abs_error == pytest.approx(1.0) and m.withheld == ""
+
+
+def test_the_report_says_why_a_low_rate_cell_is_empty():
+    """The report's Tables I-III give the same reason as the terminal tables for a cell with
+    samples but no number (a 1.3 Hz telemetry attitude pair)."""
+    from flightlog.app.report.context import paper_tables
+
+    t = np.arange(0, 60, 1 / 1.3)
+    ta = {"time_boot_ms": t * 1000, "sysid": 1, "compid": 1}
+    att = pd.DataFrame({**ta, "roll": np.radians(2.0), "pitch": 0.0, "yaw": 0.0, "time_s": t})
+    nav = pd.DataFrame({**ta, "nav_roll": 3.0, "nav_pitch": 0.0, "nav_bearing": 0.0, "time_s": t})
+    log = FlightLog(messages={"ATTITUDE": att, "NAV_CONTROLLER_OUTPUT": nav}, formats={},
+                    source=SourceInfo("t.tlog", "tlog", 0), vehicle="copter")
+    ev = evaluate(log, overrides="takeoff=1:10,flight=10:50,land=50:59", responses=False)
+    table3 = next(t for t in paper_tables(ev.flights[0], log_format="tlog") if t["key"] == "table3")
+    assert all(r["mean_abs_error"] is None for r in table3["rows"])
+    assert "roll: no number: NAV_CONTROLLER_OUTPUT.nav_roll vs ATTITUDE.roll at 1.3 Hz" in table3["note"]

@@ -151,9 +151,30 @@ def paper_tables(flight: FlightEvaluation, vehicle: str = "copter", log_format: 
         if groups[0] != axes and rows:
             note = (note + " " if note else "") + (f"No {' / '.join(groups[0])} pair; using "
                                                    f"{', '.join(AXIS_LABELS.get(a, a) for a in axes)}.")
+        held = _withheld_notes(flight, axes, index)
+        if held and rows:
+            note = (note + " " if note else "") + held
         out.append({"key": key, "title": f"{title}, flight {flight.index}", "unit": rows[0]["unit"] if rows else unit,
                     "rows": rows, "note": note})
     return out
+
+
+def _withheld_notes(flight: FlightEvaluation, axes, index: dict) -> str:
+    """Why cells of these axes are empty although they have samples: the pair cannot support a
+    metric (``withheld``), or the % would measure noise (``percent_withheld``)."""
+    whys: dict[str, list[str]] = {}
+    for pe in flight.phases:
+        for axis in axes:
+            m = index.get((pe.phase.name, axis))
+            if m is None:
+                continue
+            label = AXIS_LABELS.get(axis, axis)
+            if m.withheld:
+                whys.setdefault(f"{label}: no number: {m.withheld}", []).append(pe.phase.name)
+            elif m.percent_withheld:
+                whys.setdefault(f"{label} %: not given: {m.percent_withheld.split(': ', 1)[-1]}", []).append(
+                    pe.phase.name)
+    return " ".join(f"{why} ({', '.join(phases)})." for why, phases in whys.items())
 
 
 def key_results(flights: Sequence[FlightEvaluation]) -> dict:
