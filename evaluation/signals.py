@@ -846,5 +846,9 @@ def data_sufficiency(log: FlightLog) -> list[SufficiencyRow]:
         note = spec.note
         if not spec.same_message:
             note = (note + "; " if note else "") + "cross-message: actual interpolated"
+        need = DEFAULT_SIGNAL_PARAMETERS.min_rate_hz.get(spec.quantity)
+        if need is not None and np.isfinite(rate) and rate < need:
+            note = (note + "; " if note else "") + (f"too slow to resolve the {spec.loop} loop (needs {need:g} Hz): "
+                                                    f"no tracking metric")
         rows.append(SufficiencyRow(axis, spec.desired, spec.actual, True, rate, int(t.size), note))
     return rows

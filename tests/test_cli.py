@@ -183,3 +183,18 @@ def test_info_real_ground_test_interval_has_no_flight_number(real_logs_dir):
     assert len(armed) == 6
     assert [line.split("->")[1].strip()[:9] for line in armed].count("no flight") == 1
     assert "flights (5:" in out
+
+
+def test_info_sufficiency_says_a_slow_pair_gets_no_metric_and_keeps_its_columns(real_logs_dir):
+    """A 1.1 Hz telemetry attitude pair: the sufficiency row says it is too slow for its loop and
+    gets no tracking metric (as ``metrics`` then shows), and a long MAVLink name does not run into
+    the next column."""
+    path = real_logs_dir / "phoenix__mission1_2018-09-17_16-44-06.tlog"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    out = run_cli("info", str(path)).stdout
+    rows = out.split("data sufficiency", 1)[1].split("\n\n", 1)[0].splitlines()
+    roll = next(r for r in rows if r.strip().startswith("roll "))
+    assert "too slow to resolve the attitude loop (needs 4 Hz): no tracking metric" in roll
+    assert "NAV_CONTROLLER_OUTPUT.nav_bearing ATTITUDE.yaw" in " ".join(" ".join(r.split()) for r in rows)
+    assert all("POSITION_TARGET_LOCAL_NED.xLOCAL" not in r for r in rows)

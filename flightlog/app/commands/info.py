@@ -152,14 +152,17 @@ def render_text(summary: dict, stats, sufficiency: list[dict], segmentation: dic
         rate = f"{s.rate_hz:10.1f}" if s.rate_hz is not None else f"{'-':>10}"
         lines.append(f"  {s.name:<24}{s.count:>10,}{rate}")
     if sufficiency:
+        # columns as wide as their longest name (+2), so a long MAVLink name never runs into the next
+        wd = max([26] + [len(str(r.get("desired") or "-")) + 2 for r in sufficiency])
+        wa = max([26] + [len(str(r.get("actual") or "-")) + 2 for r in sufficiency])
         lines += ["", "data sufficiency (desired / actual pairs)",
-                  f"  {'axis':<12}{'desired':<26}{'actual':<26}{'rate Hz':>9}  note"]
+                  f"  {'axis':<12}{'desired':<{wd}}{'actual':<{wa}}{'rate Hz':>9}  note"]
         for r in sufficiency:
             rate = r.get("rate_hz")
             rate_s = f"{rate:9.1f}" if isinstance(rate, (int, float)) and rate == rate else f"{'-':>9}"
             mark = "" if r.get("present") else "missing: "
-            lines.append(f"  {str(r.get('axis', '')):<12}{str(r.get('desired') or '-'):<26}"
-                         f"{str(r.get('actual') or '-'):<26}{rate_s}  {mark}{r.get('note') or ''}")
+            lines.append(f"  {str(r.get('axis', '')):<12}{str(r.get('desired') or '-'):<{wd}}"
+                         f"{str(r.get('actual') or '-'):<{wa}}{rate_s}  {mark}{r.get('note') or ''}")
     lines += ["", f"parse issues ({len(summary['issues'])})"]
     for i in summary["issues"][:MAX_LISTED]:
         where = f"@{i['offset']}" if i["offset"] is not None else ""
