@@ -138,6 +138,10 @@ def _samples(log: FlightLog, name: str, col: str, scale: float) -> tuple[np.ndar
     return t[order], h[order]
 
 
+#: the words of the height track's note (and ekf flag) when CTUN.Alt is not the vehicle's height
+ESTIMATE_FAULT = "altitude-estimate fault"
+
+
 def _estimate_departs(log: FlightLog, p: HeightParameters) -> tuple[str, float] | None:
     """(baro column, disagreement m) when CTUN.Alt departs from the baro altitude of the same rows."""
     ctun = log.table("CTUN")
@@ -188,7 +192,7 @@ def height_track(log: FlightLog, params: HeightParameters = DEFAULT_HEIGHT_PARAM
     if departs is not None:
         skip.add(("CTUN", "Alt"))
         note = (f"CTUN.Alt departs from the barometer CTUN.{departs[0]} by up to {departs[1]:.1f} m "
-                f"(altitude-estimate fault): heights from the barometer")
+                f"({ESTIMATE_FAULT}): heights from the barometer")
     gaps = logging_gaps(log)
     for name, col, scale in HEIGHT_SOURCES:
         if (name, col) in skip:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 from flightlog.evaluation.document import Evaluation, FlightEvaluation
+from flightlog.evaluation.height import ESTIMATE_FAULT
 
 _PERCENT_TEXT = {
     "flight": "mean |error| / mean |actual| over the whole flight (one denominator for all phases, as the paper)",
@@ -162,6 +163,10 @@ def flight_tables(flight: FlightEvaluation) -> str:
         if marked:
             lines.append("  * % depends on the frame (" + "; ".join(marked) + ")")
         lines += _withheld_lines(flight, present)
+        if height in present and title.startswith("Table II"):
+            lines += [f"  {height}: {g.message.split(': heights')[0]}: the error is against that estimate, which "
+                      f"the controller tracked, not against a measured height"
+                      for g in f.flags if g.kind == "ekf" and ESTIMATE_FAULT in g.message][:1]
     return "\n".join(lines)
 
 

@@ -361,3 +361,21 @@ def test_tables_say_why_a_cell_has_no_sample():
     log = _replace(_flight_log(), modes=(ModeChange(1.0, 0, "STABILIZE"),))
     text = format_tables(evaluate(log, responses=False))
     assert "alt: no sample in takeoff, flight, land: mode STABILIZE has no z loop" in text
+
+
+def test_height_table_says_when_the_altitude_estimate_departs_from_the_barometer():
+    """CTUN.Alt runs away from the barometer (an altitude-estimate fault): the height error is
+    against an estimate the log itself contradicts, and the height table says so."""
+    from flightlog.evaluation import evaluate
+    from flightlog.evaluation.tables import format_tables
+
+    log = _flight_log()
+    ctun = log.messages["CTUN"]
+    t = ctun["time_s"].to_numpy()
+    ctun["BarAlt"] = ctun["Alt"].to_numpy()
+    drift = np.interp(t, [0, 40, 60, 120], [0, 0, -20, -20])  # the estimate sinks 20 m below the baro
+    ctun["Alt"] = ctun["Alt"].to_numpy() + drift
+    ctun["DAlt"] = ctun["Alt"].to_numpy() + 0.25
+    text = format_tables(evaluate(log, responses=False))
+    assert "alt: CTUN.Alt departs from the barometer CTUN.BarAlt by up to" in text
+    assert "the error is against that estimate, which the controller tracked, not against a measured height" in text
