@@ -489,21 +489,23 @@ def test_a_position_held_at_zero_is_a_real_target_a_velocity_of_zero_through_cli
     assert "CTUN.DCRt is exactly 0 throughout" in iv.reason
 
 
+def _telemetry_log(rate_hz: float) -> FlightLog:
+    """A tlog's attitude at ``rate_hz``: roll 2 deg against a nav_roll target of 3 deg for 60 s."""
+    t = np.arange(0, 60, 1 / rate_hz)
+    ta = {"time_boot_ms": t * 1000, "sysid": 1, "compid": 1}
+    att = pd.DataFrame({**ta, "roll": np.radians(2.0), "pitch": 0.0, "yaw": 0.0, "time_s": t})
+    nav = pd.DataFrame({**ta, "nav_roll": 3.0, "nav_pitch": 0.0, "nav_bearing": 0.0, "time_s": t})
+    return FlightLog(messages={"ATTITUDE": att, "NAV_CONTROLLER_OUTPUT": nav}, formats={},
+                     source=SourceInfo("t.tlog", "tlog", 0), vehicle="copter")
+
+
 def test_a_low_rate_pair_gets_no_number_only_the_reason():
     """1.3 Hz telemetry attitude: the low_rate flag says the samples cannot resolve the loop, so
     the tables and the JSON give no statistic for it (n still counts the samples), with the
     reason; the same pair at 10 Hz is scored."""
     from flightlog.evaluation.tables import format_tables
 
-    def tlog(rate_hz):
-        t = np.arange(0, 60, 1 / rate_hz)
-        ta = {"time_boot_ms": t * 1000, "sysid": 1, "compid": 1}
-        att = pd.DataFrame({**ta, "roll": np.radians(2.0), "pitch": 0.0, "yaw": 0.0, "time_s": t})
-        nav = pd.DataFrame({**ta, "nav_roll": 3.0, "nav_pitch": 0.0, "nav_bearing": 0.0, "time_s": t})
-        return FlightLog(messages={"ATTITUDE": att, "NAV_CONTROLLER_OUTPUT": nav}, formats={},
-                         source=SourceInfo("t.tlog", "tlog", 0), vehicle="copter")
-
-    slow = evaluate(tlog(1.3), overrides="takeoff=1:10,flight=10:50,land=50:59", responses=False)
+    slow = evaluate(_telemetry_log(1.3), overrides="takeoff=1:10,flight=10:50,land=50:59", responses=False)
     m = slow.flights[0].phase("flight").axis("roll")
     assert m.n > 40 and math.isnan(m.stats.mean_abs_error) and math.isnan(m.stats.std_error)
     assert "at 1.3 Hz: too slow to resolve the attitude loop" in m.withheld
@@ -511,7 +513,7 @@ def test_a_low_rate_pair_gets_no_number_only_the_reason():
     assert d["withheld"] == m.withheld and d["mean_abs_error"] != d["mean_abs_error"]
     text = format_tables(slow)
     assert "roll: no number in takeoff, flight, land: NAV_CONTROLLER_OUTPUT.nav_roll vs ATTITUDE.roll at 1.3 Hz" in text
-    fast = evaluate(tlog(10.0), overrides="takeoff=1:10,flight=10:50,land=50:59", responses=False)
+    fast = evaluate(_telemetry_log(10.0), overrides="takeoff=1:10,flight=10:50,land=50:59", responses=False)
     m = fast.flights[0].phase("flight").axis("roll")
     assert m.stats.mean_abs_error == pytest.approx(1.0) and m.withheld == ""
 
@@ -521,13 +523,7 @@ def test_the_report_says_why_a_low_rate_cell_is_empty():
     samples but no number (a 1.3 Hz telemetry attitude pair)."""
     from flightlog.app.report.context import paper_tables
 
-    t = np.arange(0, 60, 1 / 1.3)
-    ta = {"time_boot_ms": t * 1000, "sysid": 1, "compid": 1}
-    att = pd.DataFrame({**ta, "roll": np.radians(2.0), "pitch": 0.0, "yaw": 0.0, "time_s": t})
-    nav = pd.DataFrame({**ta, "nav_roll": 3.0, "nav_pitch": 0.0, "nav_bearing": 0.0, "time_s": t})
-    log = FlightLog(messages={"ATTITUDE": att, "NAV_CONTROLLER_OUTPUT": nav}, formats={},
-                    source=SourceInfo("t.tlog", "tlog", 0), vehicle="copter")
-    ev = evaluate(log, overrides="takeoff=1:10,flight=10:50,land=50:59", responses=False)
+    ev = evaluate(_telemetry_log(1.3), overrides="takeoff=1:10,flight=10:50,land=50:59", responses=False)
     table3 = next(t for t in paper_tables(ev.flights[0], log_format="tlog") if t["key"] == "table3")
     assert all(r["mean_abs_error"] is None for r in table3["rows"])
     assert "roll: no number: NAV_CONTROLLER_OUTPUT.nav_roll vs ATTITUDE.roll at 1.3 Hz" in table3["note"]
