@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 from flightlog.evaluation.document import Evaluation, FlightEvaluation
+from flightlog.evaluation.height import ESTIMATE_FAULT
 
 _PERCENT_TEXT = {
     "flight": "mean |error| / mean |actual| over the whole flight (one denominator for all phases, as the paper)",
@@ -79,6 +80,45 @@ def _render(headers: list[str], rows: list[list[str]]) -> list[str]:
     return out
 
 
+def _main_exclusion(m) -> str:
+    """The reason that excludes most of an empty window ("nothing logged" without any)."""
+    covered: dict[str, float] = {}
+    for iv in m.excluded:
+        covered[iv.reason] = covered.get(iv.reason, 0.0) + (iv.end_s - iv.start_s)
+    return max(covered, key=covered.get) if covered else "nothing logged there"
+
+
+def _withheld_lines(flight: FlightEvaluation, axes: list[str]) -> list[str]:
+    """Why cells show "-": no valid sample (the main exclusion), the pair cannot support a metric,
+    or its % would be meaningless (the JSON has each cell's full reason)."""
+    lines = []
+    for a in axes:
+        whys: dict[str, list[str]] = {}
+        empty: dict[str, list[str]] = {}
+        noise, floor = [], []
+        for pe in flight.phases:
+            m = pe.axis(a)
+            if m is None:
+                continue
+            if m.n == 0 and m.end_s > m.start_s:
+                empty.setdefault(_main_exclusion(m), []).append(pe.phase.name)
+            elif m.withheld:
+                whys.setdefault(m.withheld, []).append(pe.phase.name)
+            elif m.percent_withheld:
+                (floor if "at most" in m.percent_withheld else noise).append((pe.phase.name, m))
+        lines += [f"  {a}: no sample in {', '.join(names)}: {why}" for why, names in empty.items()]
+        lines += [f"  {a}: no number in {', '.join(names)}: {why}" for why, names in whys.items()]
+        if noise:
+            m0 = noise[0][1]
+            errs = ", ".join(f"{n} {_num(m.stats.mean_abs_error)}" for n, m in noise)
+            lines.append(f"  {a} %: not given (mean |error| {errs} {m0.unit} > mean |actual| "
+                         f"{_num(m0.percent_denominator)} {m0.unit}): the axis did not move beyond its own "
+                         f"tracking error, the ratio would measure noise")
+        if floor:
+            lines.append(f"  {a} %: not given in {', '.join(n for n, _ in floor)}: mean |actual| near zero")
+    return lines
+
+
 def flight_tables(flight: FlightEvaluation) -> str:
     """The tables of one flight as text."""
     f = flight.flight
@@ -122,6 +162,11 @@ def flight_tables(flight: FlightEvaluation) -> str:
                          if (m := pe.axis(a)) is not None and m.percent_frame_dependent})
         if marked:
             lines.append("  * % depends on the frame (" + "; ".join(marked) + ")")
+        lines += _withheld_lines(flight, present)
+        if height in present and title.startswith("Table II"):
+            lines += [f"  {height}: {g.message.split(': heights')[0]}: the error is against that estimate, which "
+                      f"the controller tracked, not against a measured height"
+                      for g in f.flags if g.kind == "ekf" and ESTIMATE_FAULT in g.message][:1]
     return "\n".join(lines)
 
 

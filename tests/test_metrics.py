@@ -242,10 +242,33 @@ def test_evaluate_typed_api_and_frame():
     assert list(series.columns) == ["time_s", "desired", "actual", "error", "valid"]
     assert series["error"].to_numpy() == pytest.approx(0.5)
     assert {r.axis for r in fe.responses} == set(result.pairs)
-    # The phases partition the flight's evaluated window and every sample is in exactly one phase.
+    # The phases partition the flight's evaluated window and every airborne sample is in exactly
+    # one phase (the ground time before liftoff and after touchdown inside the phases is not scored).
     n_total = sum(pe.axis("roll").n for pe in fe.phases)
-    first, last = fe.phases[0].phase.start_s, fe.phases[-1].phase.end_s
+    first = max(fe.phases[0].phase.start_s, fe.flight.liftoff_s)
+    last = min(fe.phases[-1].phase.end_s, fe.flight.touchdown_s)
     assert n_total == int(((series.time_s >= first) & (series.time_s < last)).sum())
+
+
+def test_ground_time_inside_the_phases_is_not_scored():
+    """The takeoff phase opens before liftoff and the land phase closes after touchdown; on the
+    ground the vehicle cannot follow a height target that keeps sinking below the ground (LAND
+    descends until the land detector trips) nor an attitude target against its legs. Those
+    samples are excluded with the reason; the land phase keeps the in-air error (0.25 m)."""
+    from flightlog.evaluation import evaluate
+
+    log = _flight_log()
+    ctun = log.messages["CTUN"]
+    t = ctun["time_s"].to_numpy()
+    # after the touchdown (LAND_COMPLETE at 106 s) the target drifts below the ground at 2 m/s
+    ctun["DAlt"] = np.where(t >= 106.0, -2.0 * (t - 106.0), ctun["DAlt"].to_numpy())
+    fe = evaluate(log, responses=False).flights[0]
+    assert fe.flight.touchdown_s == pytest.approx(106.0) and fe.phase("land").phase.end_s > 106.5
+    land = fe.phase("land").axis("alt")
+    assert land.stats.mean_abs_error == pytest.approx(0.25, abs=1e-6) and land.stats.max_abs_error < 0.3
+    assert any(r.startswith("on the ground after the touchdown") for r in land.to_dict()["excluded_reasons"])
+    takeoff = fe.phase("takeoff").axis("alt")
+    assert any(r.startswith("on the ground before the liftoff") for r in takeoff.to_dict()["excluded_reasons"])
 
 
 def test_evaluate_with_overrides_and_missing_pairs():
@@ -281,7 +304,10 @@ def test_stats_identities_property():
         e = np.asarray(errors)
         actual = np.full(e.size, 100.0 + offset)
         s = error_stats(actual + e, actual, unit="m")
-        assert s.rmse ** 2 == pytest.approx(s.std_error ** 2 + s.bias ** 2, rel=1e-9, abs=1e-9)
+        if e.size >= 2:
+            assert s.rmse ** 2 == pytest.approx(s.std_error ** 2 + s.bias ** 2, rel=1e-9, abs=1e-9)
+        else:  # one sample has no spread to report
+            assert math.isnan(s.std_error) and s.rmse == pytest.approx(abs(s.bias))
         assert s.mean_abs_error <= s.rmse + 1e-9 and s.rmse <= s.max_abs_error + 1e-9
         assert s.p95_abs_error <= s.max_abs_error + 1e-12
         a = wrap_deg(e)
@@ -289,3 +315,67 @@ def test_stats_identities_property():
         np.testing.assert_allclose(np.cos(np.radians(a)), np.cos(np.radians(e)), atol=1e-9)
 
     check()
+
+
+def test_no_percentage_when_the_axis_does_not_move_beyond_its_error():
+    """A hover's roll: target and actual wander +-0.3 deg around level, the error is as large as the
+    motion. mean |e| / mean |actual| is then > 100 % and measures noise: withheld, with the reason;
+    the error itself is still given. An axis that moves (a +-10 deg manoeuvre) keeps its %."""
+    rng = np.random.default_rng(4)
+    t = np.arange(0, 60, 0.1)
+    hover_des, hover = rng.normal(0, 0.3, t.size), rng.normal(0, 0.3, t.size)
+    log = _log({"ATT": _att(t, hover_des, hover)})
+    m = window_metrics(extract(log, _spec("roll", "ATT"), NO_SETTLE), 0, 60)
+    assert m.stats.mean_abs_error == pytest.approx(np.mean(np.abs(hover_des - hover)))
+    assert math.isnan(m.stats.percent_of_mean_actual)
+    assert "did not move beyond its own tracking error" in m.percent_withheld
+    assert m.to_dict()["percent_of_mean_actual"] != m.to_dict()["percent_of_mean_actual"]  # NaN (None in JSON)
+    assert m.to_dict()["percent_withheld"] == m.percent_withheld
+    flight_basis = window_metrics(extract(log, _spec("roll", "ATT"), NO_SETTLE), 0, 60,
+                                  denominator=float(np.mean(np.abs(hover))))
+    assert math.isnan(flight_basis.stats.percent_of_mean_actual) and flight_basis.percent_withheld
+    moving_des = 10 * np.sign(np.sin(t / 3))
+    log = _log({"ATT": _att(t, moving_des, moving_des + rng.normal(0, 0.3, t.size))})
+    m = window_metrics(extract(log, _spec("roll", "ATT"), NO_SETTLE), 0, 60)
+    assert 1.0 < m.stats.percent_of_mean_actual < 5.0 and m.percent_withheld == ""
+
+
+def test_one_sample_has_no_standard_deviation():
+    """A phase that keeps one valid sample (the rest excluded) has a mean |error| of that sample,
+    but no spread: std ddof 0 of one value is 0 by construction, which would read as a perfectly
+    steady error. It is NaN; from two samples on it is computed."""
+    one = error_stats(np.array([2.0]), np.array([1.0]), unit="m")
+    assert one.n == 1 and one.mean_abs_error == pytest.approx(1.0) and math.isnan(one.std_error)
+    two = error_stats(np.array([2.0, 3.0]), np.array([1.0, 1.0]), unit="m")
+    assert two.std_error == pytest.approx(0.5)
+
+
+def test_tables_say_why_a_cell_has_no_sample():
+    """STABILIZE has no altitude loop: CTUN.DAlt is not a target there, the height cells are "-"
+    and the table says why under it (the main exclusion of each empty cell)."""
+    from dataclasses import replace as _replace
+
+    from flightlog.evaluation import evaluate
+    from flightlog.evaluation.tables import format_tables
+
+    log = _replace(_flight_log(), modes=(ModeChange(1.0, 0, "STABILIZE"),))
+    text = format_tables(evaluate(log, responses=False))
+    assert "alt: no sample in takeoff, flight, land: mode STABILIZE has no z loop" in text
+
+
+def test_height_table_says_when_the_altitude_estimate_departs_from_the_barometer():
+    """CTUN.Alt runs away from the barometer (an altitude-estimate fault): the height error is
+    against an estimate the log itself contradicts, and the height table says so."""
+    from flightlog.evaluation import evaluate
+    from flightlog.evaluation.tables import format_tables
+
+    log = _flight_log()
+    ctun = log.messages["CTUN"]
+    t = ctun["time_s"].to_numpy()
+    ctun["BarAlt"] = ctun["Alt"].to_numpy()
+    drift = np.interp(t, [0, 40, 60, 120], [0, 0, -20, -20])  # the estimate sinks 20 m below the baro
+    ctun["Alt"] = ctun["Alt"].to_numpy() + drift
+    ctun["DAlt"] = ctun["Alt"].to_numpy() + 0.25
+    text = format_tables(evaluate(log, responses=False))
+    assert "alt: CTUN.Alt departs from the barometer CTUN.BarAlt by up to" in text
+    assert "the error is against that estimate, which the controller tracked, not against a measured height" in text
