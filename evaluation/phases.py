@@ -757,9 +757,11 @@ def _phases(log: FlightLog, track: HeightTrack | None, span: AirborneSpan, f_lo:
     if land_start < takeoff_end:
         land_start, land_reason = takeoff_end, land_reason + " (clipped to the end of takeoff)"
     land_start = min(land_start, end)
-    return (Phase("takeoff", start, takeoff_end, "auto", start_reason, to_reason),
-            Phase("flight", takeoff_end, land_start, "auto", to_reason, land_reason),
-            Phase("land", land_start, end, "auto", land_reason, end_reason))
+    phases = (Phase("takeoff", start, takeoff_end, "auto", start_reason, to_reason),
+              Phase("flight", takeoff_end, land_start, "auto", to_reason, land_reason),
+              Phase("land", land_start, end, "auto", land_reason, end_reason))
+    # a climb straight into the descent leaves no flight phase (and a flight ending in the air no land)
+    return tuple(ph for ph in phases if ph.end_s > ph.start_s or ph.name == "takeoff")
 
 
 # ----------------------------------------------------------------------------- segmentation

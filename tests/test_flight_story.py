@@ -287,7 +287,19 @@ def test_log_ends_in_the_air():
     log = story_log(60, height, lifting(14.5, 70.0), arm=(10.0, None))
     (flight,) = segment(log)
     assert flight.ending == "log_end" and math.isnan(flight.touchdown_s)
-    assert [p.name for p in flight.phases][-1] == "land" and flight.phase("land").duration_s == 0
+    assert [p.name for p in flight.phases] == ["takeoff", "flight"] and flight.phase("land") is None  # no landing
+    assert flight.phases[-1].end_s == pytest.approx(flight.end_s)
+
+
+def test_a_climb_straight_into_the_descent_has_no_flight_phase():
+    """Up to 10 m and straight down again: takeoff ends at the top, land starts there, and there
+    is no zero-length flight phase between them."""
+    height = ramp((0, 0), (15, 0), (25, 10), (35, 0), (50, 0))
+    log = story_log(50, height, lifting(14.5, 36.0), arm=(10.0, 45.0))
+    (flight,) = segment(log)
+    names = [p.name for p in flight.phases]
+    assert "flight" not in names and names[0] == "takeoff" and names[-1] == "land"
+    assert all(p.end_s > p.start_s for p in flight.phases)
 
 
 # --------------------------------------------------------------------------- ground tests
