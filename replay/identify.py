@@ -226,13 +226,17 @@ def _frame(params: Mapping[str, float], frame_class: tuple[int | None, str] | No
     ``Frame: OCTA``) with FRAME as the orientation (3.x numbers it as FRAME_TYPE does); a quad
     when the log names no class."""
     notes: list[str] = []
-    if "FRAME_CLASS" in params:
-        cls, cls_source = int(params["FRAME_CLASS"]), f"FRAME_CLASS={int(params['FRAME_CLASS'])}"
+    logged_class = params.get("FRAME_CLASS")
+    has_class = logged_class is not None and math.isfinite(float(logged_class))
+    if has_class:
+        cls, cls_source = int(logged_class), f"FRAME_CLASS={int(logged_class)}"
     elif frame_class is not None and frame_class[0] is not None:
         cls, cls_source = frame_class
     else:
         cls, cls_source = 1, "a quad (the log names no frame class)"
-    orientation_name = "FRAME_TYPE" if "FRAME_CLASS" in params else "FRAME"
+    if logged_class is not None and not has_class:
+        notes.append(f"FRAME_CLASS is {logged_class} in the log: not a frame class; {cls_source}")
+    orientation_name = "FRAME_TYPE" if has_class else "FRAME"
     orientation = params.get(orientation_name)
     if orientation is None or not math.isfinite(float(orientation)):
         orientation_name, orientation = "X (no FRAME_TYPE / FRAME)", 1

@@ -88,6 +88,14 @@ def test_an_unmodelled_or_unnamed_frame_is_said():
     assert frame == "quad-x" and "names no frame class" in notes[0]
 
 
+def test_a_nan_frame_class_is_said_and_not_read():
+    """A damaged PARM (fuzz: a tlog's FRAME_CLASS NaN) falls back to what else the log names,
+    with a note, instead of failing on int(NaN)."""
+    frame, source, notes = _frame({"FRAME_CLASS": float("nan"), "FRAME": 1}, (3, "MOT format with Mot1-Mot8"))
+    assert frame == "octa-x" and "MOT format" in source
+    assert any("FRAME_CLASS is nan" in n for n in notes)
+
+
 def test_a_known_truth_octa_flight_is_identified_as_one_and_reproduced(tmp_path):
     """An octa X flown by the as_flown controller through turbulence, logged at 50 Hz: the log
     carries FRAME_CLASS 3 / FRAME_TYPE 1; with its vehicle (FLOG_*) the self-replay reproduces it,
