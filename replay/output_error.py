@@ -132,9 +132,9 @@ def refine_effectiveness(ident: IdentifiedVehicle,
             if pick != best:
                 value = float(grid[pick, i])
             eff[axis] = Estimate(value, min(prior.low, value), max(prior.high, value), "rad/s^2", "prior",
-                                 prior.source + f"; nominal: {value:.3g}, the candidate nearest it that reproduces "
-                                 f"the outputs within {RANGE_TOLERANCE:g}x of the output-error best (output ratio "
-                                 f"{y[pick]:.2f})", prior.note + f"; output error found no clear minimum (highest "
+                                 prior.source + f"; used: {value:.3g}, the candidate nearest the prior's value among "
+                                 f"those reproducing the outputs within {RANGE_TOLERANCE:g}x of the output-error best "
+                                 f"(output ratio {y[pick]:.2f})", prior.note + f"; output error found no clear minimum (highest "
                                  f"ratio on either side among the replays that flew {left:.2f} / {right:.2f}): "
                                  "not a measurement")
             damping[axis] = Estimate(float(levels[j]), float(levels.min()), float(levels.max()), "1/s", "prior",
