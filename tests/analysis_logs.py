@@ -103,11 +103,13 @@ def flight_frames(*, duration_s: float = 90.0, land_s: float = 70.0, hover: floa
     if crash_s is not None:
         roll = np.where(t >= crash_s, np.interp(t, [crash_s, crash_s + 0.5], [0.0, 170.0]), roll)
     zeros = _f32(np.zeros(n))
+    # the climb rate of the same profile (cm/s): a CTUN.CRt that contradicts CTUN.Alt is flagged
+    climb_cm_s = np.round(100.0 * np.gradient(h, t)).astype(np.int16)
     out: dict[str, pd.DataFrame] = {}
     out["CTUN"] = pd.DataFrame({"TimeUS": _us(t), "ThI": _f32(thr), "ABst": zeros, "ThO": _f32(thr),
                                 "ThH": _f32(np.full(n, hover)), "DAlt": _f32(h), "Alt": _f32(h + rng.normal(0, .05, n)),
                                 "BAlt": np.round(h, 2), "DSAlt": zeros, "SAlt": zeros, "TAlt": zeros,
-                                "DCRt": np.zeros(n, np.int16), "CRt": np.zeros(n, np.int16)})
+                                "DCRt": climb_cm_s, "CRt": climb_cm_s})
     out["ATT"] = pd.DataFrame({"TimeUS": _us(t), "DesRoll": _f32(np.clip(roll, -30, 30)), "Roll": _f32(roll),
                                "DesPitch": zeros, "Pitch": zeros, "DesYaw": _f32(np.full(n, 90.0)),
                                "Yaw": _f32(np.full(n, 90.0)), "AEKF": np.full(n, 3, np.uint8)})

@@ -60,6 +60,8 @@ def quad_frames(variant: str = "clean", seed: int = 1, *, fast_rate: tuple | Non
     if variant == "saturation":
         motors[0] = np.where((t >= SATURATION[0]) & (t < SATURATION[1]), 1950.0, motors[0])
     zeros = _f32(np.zeros(t.size))
+    # the climb rate of the same profile (cm/s): a CTUN.CRt that contradicts CTUN.Alt is flagged
+    climb_cm_s = np.round(100.0 * np.gradient(height, t)).astype(np.int16)
     frames = {
         "ATT": pd.DataFrame({"TimeUS": _us(t), "DesRoll": _f32(roll_des), "Roll": _f32(roll), "DesPitch": zeros,
                              "Pitch": _f32(rng.normal(0, 0.3, t.size)), "DesYaw": _f32(np.full(t.size, 90.0)),
@@ -68,7 +70,7 @@ def quad_frames(variant: str = "clean", seed: int = 1, *, fast_rate: tuple | Non
                               "ThH": _f32(np.full(t.size, 0.42)), "DAlt": _f32(height),
                               "Alt": _f32(height + rng.normal(0, 0.05, t.size) * (height > 0)),
                               "BAlt": _f32(height), "DSAlt": zeros, "SAlt": zeros, "TAlt": zeros,
-                              "DCRt": np.zeros(t.size, np.int16), "CRt": np.zeros(t.size, np.int16)}),
+                              "DCRt": climb_cm_s, "CRt": climb_cm_s}),
         "RCOU": pd.DataFrame({"TimeUS": _us(t), **{f"C{k + 1}": np.round(motors[k]).astype(np.uint16) for k in range(4)},
                               **{f"C{k}": np.zeros(t.size, np.uint16) for k in range(5, 15)}}),
         "VIBE": pd.DataFrame({"TimeUS": _us(t), "IMU": np.zeros(t.size, np.uint8),
