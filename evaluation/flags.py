@@ -10,7 +10,9 @@ end_s`` for an instant). Kinds (:data:`FLAG_KINDS`):
 ``ekf``              EKF variance (ERR EKFCHECK), lane / primary switch (ERR EKF_PRIMARY, EV 67),
                      resets (EV 60 altitude, 62 yaw, 85-87 source set), an altitude estimate that
                      departs from the barometer, an attitude estimate that departs from the
-                     accelerometers' gravity direction while the vehicle is still
+                     accelerometers' gravity direction while the vehicle is still, a climb rate
+                     that contradicts the altitude estimate it belongs with (added by the signal
+                     pairs: :func:`flightlog.evaluation.signals.kinematic_exclusions`)
 ``logging_gap``      no record for far longer than the log's record interval
 ``aborted_land``     LAND / RTL entered and then abandoned before touchdown
 ``ground_test``      armed without flying (motors at idle, or height change without lift)
@@ -21,7 +23,8 @@ end_s`` for an instant). Kinds (:data:`FLAG_KINDS`):
 ``touch_and_go``     ground time between hops inside one armed interval (not scored)
 
 This module builds the flags that come straight from log records; the segmentation adds
-crash, aborted_land and ground_test, the signal pairs placeholder_setpoint and low_rate.
+crash, aborted_land and ground_test, the signal pairs placeholder_setpoint, low_rate and the
+climb-rate ``ekf`` flags.
 """
 
 from __future__ import annotations

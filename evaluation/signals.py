@@ -20,7 +20,14 @@ Samples where the loop was not in control are excluded and reported as intervals
   far from 0 (ArduCopter 3.1's RTL
   final descent logs CTUN.DAlt = 0 at 15 m: the land controller tracks a climb rate, not that
   altitude), and attitude targets the loop does not follow (3.0/3.1 ATT.RollIn/PitchIn is the
-  pilot's stick; in navigation modes the attitude loop follows NTUN.DRol/DPit, used where logged).
+  pilot's stick; in navigation modes the attitude loop follows NTUN.DRol/DPit, used where logged),
+* ``kinematic``: (climb / vz pairs) a logged climb rate that contradicts the altitude estimate it
+  belongs with (:data:`KINEMATIC_PARTNERS`): over every window of
+  :attr:`SignalParameters.kinematic_window_s` the mean logged rate and the altitude's change
+  divided by the window differ by more than :attr:`SignalParameters.kinematic_tolerance_mps` for
+  at least :attr:`SignalParameters.kinematic_min_s` (:func:`kinematic_exclusions`). The actual
+  is then not the vehicle's climb rate, so the pair is not scored there (and an ``ekf`` flag
+  says so, :func:`pair_flags`).
 
 Units come from the log's FMTU/MULT where it has them, else from ArduPilot's per-generation
 table (:data:`flightlog.ardupilot.GENERATION_UNITS`: e.g. 3.3 RATE is centidegrees/s).
@@ -41,7 +48,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from flightlog import ardupilot
-from flightlog.evaluation.flags import Flag
+from flightlog.evaluation.flags import Flag, true_runs
 from flightlog.formats import is_mavlink  # noqa: F401  (the one MAVLink-name test; evaluation.document uses it)
 from flightlog.log import FlightLog
 from flightlog.timegaps import isolated_stamps
@@ -82,6 +89,25 @@ class SignalParameters:
         Per quantity, the lowest pair rate that resolves its loop; slower pairs are flagged
         ``low_rate`` and get no tracking metric (angle and rate 4 Hz, position / altitude /
         velocity 2 Hz).
+    kinematic_window_s : float
+        Window over which a climb rate is compared with its altitude estimate (2.0 s): the
+        altitude's change over the window divided by its length against the mean logged rate
+        over the same window (trapezoid), which are equal for a consistent estimate whatever the
+        manoeuvre, and which average the 10 Hz altitude's centimetre steps and the filter's
+        small position corrections away (a 0.2 m correction is 0.1 m/s over 2 s).
+    kinematic_tolerance_mps : float
+        Largest difference (m/s) of the two that is not a contradiction (0.75 m/s: 1.5 m of
+        altitude per window). Over the flights of the shared real logs whose estimate is
+        healthy its 99th percentile is 0.17-0.71 m/s (beastayyg, suweipeng, erlerobot 218,
+        peterbarker 3, joeydouglas, Erle-Brain3); the contradictions reach 1-2 m/s (erlerobot
+        2014-10-09: CTUN.CRt at -1 to -2 m/s under a flat CTUN.Alt; 2014-09-07), 2-6 m/s
+        (peterbarker 1, whose CTUN.Alt also departs from the barometer) and 10-22 m/s
+        (erlerobot 83).
+    kinematic_min_s : float
+        Shortest contradiction that is excluded and flagged (3.0 s). Longer than the window, so
+        a single legitimate jump of the altitude (an EKF altitude reset, a baro step), which
+        disagrees only in the windows spanning it, for at most the window's length, never
+        suffices alone; windows containing an EV 60 altitude reset are not judged at all.
     """
 
     mode_settle_s: float = 1.0
@@ -94,6 +120,9 @@ class SignalParameters:
     placeholder_far: dict = field(default_factory=lambda: {"m": 0.5, "m/s": 0.3})
     min_rate_hz: dict = field(default_factory=lambda: {"angle": 4.0, "rate": 4.0, "position": 2.0,
                                                        "altitude": 2.0, "velocity": 2.0})
+    kinematic_window_s: float = 2.0
+    kinematic_tolerance_mps: float = 0.75
+    kinematic_min_s: float = 3.0
 
 
 DEFAULT_SIGNAL_PARAMETERS = SignalParameters()
@@ -593,6 +622,66 @@ def activity_exclusions(log: FlightLog, spec: PairSpec, params: SignalParameters
     return out
 
 
+#: The altitude estimate each logged climb rate belongs with (same message, same estimator, same
+#: sign convention: PSCD is NED down for both). The 3.1 CTUN.CRate has none: its BarAlt is the
+#: barometer, which an inertial climb rate legitimately leads, not the estimate it integrates to.
+KINEMATIC_PARTNERS: dict[tuple[str, str], str] = {("CTUN", "CRt"): "Alt", ("PSCD", "VD"): "PD",
+                                                  ("PSCZ", "VZ"): "PZ"}
+
+
+def kinematic_exclusions(log: FlightLog, spec: PairSpec, time_s: np.ndarray, actual: np.ndarray,
+                         altitude_raw: np.ndarray | None,
+                         params: SignalParameters = DEFAULT_SIGNAL_PARAMETERS) -> list[Interval]:
+    """Where the climb rate ``actual`` (m/s, sorted ``time_s``) contradicts the altitude estimate
+    it belongs with (:data:`KINEMATIC_PARTNERS`; ``altitude_raw`` its logged values at the same
+    samples): for each window ``[t_i, t_i + kinematic_window_s]`` the altitude's change over the
+    window divided by its length against the mean rate over it (trapezoid), equal for a
+    consistent estimate. Runs of windows differing by more than ``kinematic_tolerance_mps``
+    whose starts span at least ``kinematic_min_s`` become one interval covering those windows.
+    Windows across a logging gap or containing an EKF altitude reset (EV 60) are not judged.
+    """
+    partner = KINEMATIC_PARTNERS.get((spec.actual_message, spec.actual_field))
+    window, tol = params.kinematic_window_s, params.kinematic_tolerance_mps
+    if partner is None or altitude_raw is None or not spec.same_message or window <= 0 or time_s.size < 3:
+        return []
+    found = column_scale(log, spec.actual_message, partner)
+    sign = -1.0 if spec.actual_scale < 0 else 1.0
+    ok = np.isfinite(time_s) & np.isfinite(actual) & np.isfinite(altitude_raw)
+    t, rate = time_s[ok], actual[ok]
+    alt = altitude_raw[ok] * sign * (found[0] if found else 1.0)
+    if t.size < 3:
+        return []
+    steps = np.diff(t)
+    limit = max(params.max_gap_s, params.gap_intervals * _nominal_dt(t))
+    gaps = np.concatenate(([0], np.cumsum(steps > limit)))
+    j = np.searchsorted(t, t + window, side="left")
+    inside = j < t.size
+    j = np.clip(j, 0, t.size - 1)
+    span = t[j] - t
+    integral = np.concatenate(([0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * steps)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mean_rate = (integral[j] - integral) / span
+        alt_rate = (alt[j] - alt) / span
+    judged = inside & (span > 0) & (span <= window + limit) & (gaps[j] == gaps)
+    for ev in log.events:
+        if int(ev.id) == ardupilot.EV_EKF_ALT_RESET:
+            judged &= ~((t <= ev.time_s) & (t[j] >= ev.time_s))
+    diff = mean_rate - alt_rate
+    bad = judged & (np.abs(np.where(np.isfinite(diff), diff, 0.0)) > tol)
+    out = []
+    for s, e in true_runs(bad):
+        if t[e] - t[s] < params.kinematic_min_s:
+            continue
+        worst = float(np.max(np.abs(diff[s:e + 1])))
+        mean = float(np.mean(diff[s:e + 1]))
+        out.append(Interval(float(t[s]), float(t[j[e]]),
+                            f"kinematic: {spec.actual} departs from the rate of change of {spec.actual_message}."
+                            f"{partner} by up to {worst:.1f} m/s (on average {mean:+.1f} m/s over {window:g} s "
+                            f"windows) for {t[e] - t[s]:.1f} s: the logged climb rate contradicts its own altitude "
+                            f"estimate"))
+    return out
+
+
 def in_intervals(time_s: np.ndarray, intervals: Sequence) -> np.ndarray:
     """Mask of the sorted times (s) inside any half-open ``[start_s, end_s)`` interval.
 
@@ -706,9 +795,13 @@ def extract(log: FlightLog, spec: PairSpec, params: SignalParameters = DEFAULT_S
     td = td[order]
     raw_des = _field_values(dframe, spec.desired_message, spec.desired_field)[order]
     des = raw_des * spec.desired_scale
+    altitude_raw = None
     if spec.same_message:
         act = _field_values(aframe, spec.actual_message, spec.actual_field)[order] * spec.actual_scale
         gap_ok = np.ones(td.shape, dtype=bool)
+        partner = KINEMATIC_PARTNERS.get((spec.actual_message, spec.actual_field))
+        if partner is not None and partner in aframe.columns:
+            altitude_raw = _field_values(aframe, spec.actual_message, partner)[order]
     else:
         ta, aorder = _sorted_times(aframe)
         araw = _field_values(aframe, spec.actual_message, spec.actual_field)[aorder] * spec.actual_scale
@@ -727,6 +820,7 @@ def extract(log: FlightLog, spec: PairSpec, params: SignalParameters = DEFAULT_S
     finite = np.isfinite(des) & np.isfinite(act) & np.isfinite(td) & ~bad_stamp
     intervals += _mask_runs(td, ~gap_ok & np.isfinite(td), f"gap in {spec.actual_message}", dt)
     intervals += _mask_runs(td, gap_ok & ~finite, "invalid", dt)
+    intervals += kinematic_exclusions(log, spec, td, np.where(bad_stamp, np.nan, act), altitude_raw, params)
     inactive = activity_exclusions(log, spec, params, end_s=t_end)
     active = finite & gap_ok & ~in_intervals(td, inactive) & ~in_intervals(td, intervals)
     intervals += _placeholders(spec, td, raw_des, act, active, params)
@@ -746,8 +840,9 @@ def rate_shortfall(pair: SignalPair, params: SignalParameters = DEFAULT_SIGNAL_P
 
 
 def pair_flags(pairs: "dict[str, SignalPair]", params: SignalParameters = DEFAULT_SIGNAL_PARAMETERS) -> list[Flag]:
-    """``low_rate`` flags for pairs logged too slowly to resolve their loop, and
-    ``placeholder_setpoint`` flags for every placeholder interval of every pair."""
+    """``low_rate`` flags for pairs logged too slowly to resolve their loop,
+    ``placeholder_setpoint`` flags for every placeholder interval of every pair and ``ekf`` flags
+    for every climb rate that contradicts its altitude estimate (``kinematic`` intervals)."""
     flags: list[Flag] = []
     for pair in pairs.values():
         spec = pair.spec
@@ -758,6 +853,9 @@ def pair_flags(pairs: "dict[str, SignalPair]", params: SignalParameters = DEFAUL
         for iv in pair.excluded:
             if iv.reason.startswith("placeholder"):
                 flags.append(Flag("placeholder_setpoint", iv.start_s, iv.end_s, f"{spec.axis}: {iv.reason}"))
+            elif iv.reason.startswith("kinematic"):
+                flags.append(Flag("ekf", iv.start_s, iv.end_s, f"{spec.axis}: {iv.reason.partition(': ')[2]}; "
+                                                               f"{spec.axis} not scored there"))
     return flags
 
 

@@ -629,3 +629,29 @@ def test_the_report_says_why_a_low_rate_cell_is_empty():
     table3 = next(t for t in paper_tables(ev.flights[0], log_format="tlog") if t["key"] == "table3")
     assert all(r["mean_abs_error"] is None for r in table3["rows"])
     assert "roll: no number: NAV_CONTROLLER_OUTPUT.nav_roll vs ATTITUDE.roll at 1.3 Hz" in table3["note"]
+
+
+def test_climb_rate_that_contradicts_the_altitude_is_flagged_and_not_scored():
+    """A flight that holds 10 m perfectly (CTUN.DCRt = the true climb rate), whose logged climb rate
+    CTUN.CRt reads 1.5 m/s too low for 5 s at the hover (50-55 s) while CTUN.Alt stays flat (the
+    2014-10-09 fault): an ``ekf`` flag names both fields and the size, and the climb tracking
+    error, which is truly 0, is not scored on the bias."""
+    height = ramp((0, 0), (15, 0), (25, 10), (85, 10), (105, 0), (130, 0))
+    t = np.arange(0.0, 130, DT).round(6)
+    true_climb = np.interp(t, [0, 15, 15.001, 25, 25.001, 85, 85.001, 105, 105.001, 130],
+                           [0, 0, 1.0, 1.0, 0, 0, -0.5, -0.5, 0, 0])
+    logged = true_climb - np.where((t >= 50.0) & (t < 55.0), 1.5, 0.0)
+    h = height(t)
+    ctun = _frame(t, ThO=lifting(14.5, 106.0)(t), Alt=h, DAlt=h, BAlt=h, DCRt=100 * true_climb, CRt=100 * logged)
+    log = story_log(130, height, lifting(14.5, 106.0), arm=(10.0, 110.0), extra={"CTUN": ctun})
+    ev = evaluate(log)
+    (flight,) = ev.flights
+    (flag,) = [f for f in flight.flags if f.kind == "ekf" and "CTUN.CRt" in f.message]
+    assert "CTUN.Alt" in flag.message and "1.5 m/s" in flag.message
+    assert flag.start_s <= 50.0 and flag.end_s >= 55.0 - 1e-9
+    climb = ev.pair("climb")
+    biased = (climb.time_s >= 50.0) & (climb.time_s < 55.0)
+    assert not climb.valid[biased].any()
+    assert any(iv.reason.startswith("kinematic") for iv in climb.excluded)
+    stats = flight.phase("flight").axis("climb").stats
+    assert stats.max_abs_error < 0.1  # the truth: no climb error at all

@@ -8,8 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from flightlog.evaluation.signals import NOT_TRACKING_ERRORS, AXES, SignalParameters, data_sufficiency, discover, signal_pairs
-from flightlog.log import Firmware, FlightLog, MessageFormat, SourceInfo
+from flightlog.evaluation.signals import (NOT_TRACKING_ERRORS, AXES, SignalParameters, data_sufficiency, discover, pair_flags,
+                                          signal_pairs)
+from flightlog.log import Event, Firmware, FlightLog, MessageFormat, SourceInfo
 
 NO_SETTLE = SignalParameters(mode_settle_s=0.0, ekf_reset_settle_s=0.0)
 
@@ -190,3 +191,78 @@ def test_plane_ctun_pairs_and_no_pairs():
     found = discover(plane)
     assert set(found) == {"roll", "pitch"}
     assert discover(_log({"GPS": _frame(T, Alt=1)})) == {}
+
+
+# ----------------------------------------------------------------------------- kinematic consistency
+
+TK = np.arange(0, 30, 0.1).round(6)
+
+
+def _climb_log(alt, crt_cm_s, events=()):
+    """CTUN (Alt m, CRt cm/s) and the same profile as PSCD (NED down, m and m/s)."""
+    log = _log({"CTUN": _frame(TK, DAlt=alt, Alt=alt, DCRt=crt_cm_s, CRt=crt_cm_s),
+                "PSCD": _frame(TK, TPD=-alt, PD=-alt, TVD=-crt_cm_s / 100.0, VD=-crt_cm_s / 100.0)})
+    if events:
+        log = FlightLog(messages=log.messages, formats={}, source=log.source, vehicle="copter",
+                        events=tuple(Event(t, i, "EKF_ALT_RESET") for t, i in events))
+    return log
+
+
+def _kinematic(pair):
+    return [iv for iv in pair.excluded if iv.reason.startswith("kinematic")]
+
+
+def test_consistent_climb_is_not_flagged():
+    # climb 2 -> 12 m and back with a smooth (raised-cosine) profile, rate its exact derivative;
+    # the altitude quantised to the centimetre as logged
+    alt = 2.0 + 5.0 * (1.0 - np.cos(2 * np.pi * TK / 15.0))
+    crt = 100.0 * 5.0 * (2 * np.pi / 15.0) * np.sin(2 * np.pi * TK / 15.0)
+    pairs = signal_pairs(_climb_log(np.round(alt, 2), np.round(crt)), axes=["climb", "vz"], params=NO_SETTLE)
+    assert abs(crt).max() > 200  # a real climb: 2 m/s
+    for axis in ("climb", "vz"):  # PSCD is down: the sign of PD and VD must be taken together
+        assert _kinematic(pairs[axis]) == [] and pairs[axis].valid.all()
+    assert pair_flags(pairs, NO_SETTLE) == []
+
+
+def test_climb_rate_biased_under_a_flat_altitude_is_flagged_and_excluded():
+    # the 2014-10-09 fault: CTUN.CRt at -1.5 m/s for 5 s (10-15 s) while CTUN.Alt stays at 5 m
+    crt = np.where((TK >= 10.0) & (TK < 15.0), -150.0, 0.0)
+    pairs = signal_pairs(_climb_log(np.full(TK.size, 5.0), crt), axes=["climb", "vz"], params=NO_SETTLE)
+    for axis in ("climb", "vz"):
+        pair = pairs[axis]
+        (iv,) = _kinematic(pair)
+        assert iv.start_s <= 10.0 and iv.end_s >= 15.0 - 1e-9  # every biased sample
+        assert iv.start_s >= 10.0 - NO_SETTLE.kinematic_window_s and iv.end_s <= 15.0 + NO_SETTLE.kinematic_window_s
+        biased = (TK >= 10.0) & (TK < 15.0)
+        assert not pair.valid[biased].any()
+        assert pair.valid[(TK < 8.0) | (TK >= 17.0)].all()
+    (flag,) = [f for f in pair_flags(pairs, NO_SETTLE) if f.message.startswith("climb")]
+    assert flag.kind == "ekf"
+    assert "CTUN.CRt" in flag.message and "CTUN.Alt" in flag.message and "1.5 m/s" in flag.message
+    assert "not scored" in flag.message
+    (vz,) = [f for f in pair_flags(pairs, NO_SETTLE) if f.message.startswith("vz")]
+    assert "PSCD.VD" in vz.message and "PSCD.PD" in vz.message and "1.5 m/s" in vz.message
+
+
+def test_ekf_altitude_resets_are_not_a_contradiction():
+    # two EKF altitude resets 1.5 s apart, each stepping CTUN.Alt by 3 m with no climb rate: the
+    # altitude jumps by design (EV 60), so no window spanning a reset is judged
+    alt = 5.0 + 3.0 * (TK >= 15.0) + 3.0 * (TK >= 16.5)
+    crt = np.zeros(TK.size)
+    pairs = signal_pairs(_climb_log(alt, crt, events=((15.0, 60), (16.5, 60))), axes=["climb", "vz"],
+                         params=NO_SETTLE)
+    for axis in ("climb", "vz"):
+        assert _kinematic(pairs[axis]) == []
+    assert not [f for f in pair_flags(pairs, NO_SETTLE) if f.kind == "ekf"]
+    # the same 6 m of altitude change in 1.5 s without a reset event is a contradiction
+    unexplained = signal_pairs(_climb_log(alt, crt), axes=["climb"], params=NO_SETTLE)
+    assert len(_kinematic(unexplained["climb"])) == 1
+
+
+def test_a_single_altitude_step_is_shorter_than_the_contradiction_time():
+    # one 2 m baro step (no event): only the windows spanning it disagree, for less than the
+    # window's length, which is below kinematic_min_s
+    alt = 5.0 + 2.0 * (TK >= 15.0)
+    pairs = signal_pairs(_climb_log(alt, np.zeros(TK.size)), axes=["climb"], params=NO_SETTLE)
+    assert _kinematic(pairs["climb"]) == []
+    assert NO_SETTLE.kinematic_min_s > NO_SETTLE.kinematic_window_s
