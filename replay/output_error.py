@@ -37,7 +37,7 @@ from flightlog.replay.identify import AXES, Estimate, IdentifiedVehicle
 GRID_POINTS = 9
 #: rate damping levels tried, per axis (roll, pitch, yaw), 1/s
 DAMPING_LEVELS_PER_S = ((0.0, 0.0, 0.0), (0.75, 0.75, 3.0), (2.5, 2.5, 10.0))
-#: the worse grid end must be at least this many times the minimum output ratio
+#: a claimed minimum: the output ratio rises to at least this many times it on both sides
 MIN_CONTRAST = 1.3
 #: an output ratio above this is a replay that left the flight (the loop diverged): not a candidate's fit
 DIVERGED_RATIO = 3.0
