@@ -57,11 +57,9 @@ def _parabola_min(x: np.ndarray, y: np.ndarray, i: int) -> float:
     return float(min(max(-b / (2 * a), x0), x2))
 
 
-def _rise_either_side(y: np.ndarray, best: int) -> tuple[float, float]:
-    """The highest output ratio below and above the candidate ``best`` among the contiguous
-    candidates around it whose replay flew (ratio at most :data:`DIVERGED_RATIO`); 0 on a side
-    with none. A minimum is claimed only where the ratio rises on both sides: a curve that keeps
-    falling until the loop diverges (or stays flat) says nothing about ``B``."""
+def _flown_run(y: np.ndarray, best: int) -> tuple[int, int]:
+    """First and last index of the contiguous candidates around ``best`` whose replay flew
+    (output ratio at most :data:`DIVERGED_RATIO`): the values the recording does not rule out."""
     flew = np.isfinite(y) & (y <= DIVERGED_RATIO)
     lo = best
     while lo > 0 and flew[lo - 1]:
@@ -69,6 +67,15 @@ def _rise_either_side(y: np.ndarray, best: int) -> tuple[float, float]:
     hi = best
     while hi < len(y) - 1 and flew[hi + 1]:
         hi += 1
+    return lo, hi
+
+
+def _rise_either_side(y: np.ndarray, best: int) -> tuple[float, float]:
+    """The highest output ratio below and above the candidate ``best`` among the contiguous
+    candidates around it whose replay flew (:func:`_flown_run`); 0 on a side with none. A minimum
+    is claimed only where the ratio rises on both sides: a curve that keeps falling until the
+    loop diverges (or stays flat) says nothing about ``B``."""
+    lo, hi = _flown_run(y, best)
     return (float(np.max(y[lo:best])) if best > lo else 0.0,
             float(np.max(y[best + 1:hi + 1])) if hi > best else 0.0)
 
@@ -131,12 +138,17 @@ def refine_effectiveness(ident: IdentifiedVehicle,
             pick = int(near[np.argmin(np.abs(logx[near] - math.log(prior.value)))])
             if pick != best:
                 value = float(grid[pick, i])
-            eff[axis] = Estimate(value, min(prior.low, value), max(prior.high, value), "rad/s^2", "prior",
+            # its range: the prior's, less the values with which the flown controller would not
+            # have flown this flight (its self-replay diverges there)
+            first, last = _flown_run(y, best)
+            low, high = max(prior.low, float(grid[first, i])), min(prior.high, float(grid[last, i]))
+            eff[axis] = Estimate(value, min(low, value), max(high, value), "rad/s^2", "prior",
                                  prior.source + f"; used: {value:.3g}, the candidate nearest the prior's value among "
                                  f"those reproducing the outputs within {RANGE_TOLERANCE:g}x of the output-error best "
                                  f"(output ratio {y[pick]:.2f})", prior.note + f"; output error found no clear minimum (highest "
                                  f"ratio on either side among the replays that flew {left:.2f} / {right:.2f}): "
-                                 "not a measurement")
+                                 "not a measurement; range: the prior's, without the values whose self-replay "
+                                 f"diverges (output ratio above {DIVERGED_RATIO:g})")
             damping[axis] = Estimate(float(levels[j]), float(levels.min()), float(levels.max()), "1/s", "prior",
                                      f"the level of the output-error best (levels {', '.join(f'{v:g}' for v in levels)})",
                                      "not identified: the effectiveness was not")

@@ -177,7 +177,8 @@ def test_every_claim_holds_the_truth_on_a_fast_log(fast_mission, tmp_path_factor
 def test_output_error_claims_only_a_minimum_that_rises_on_both_sides(slow_unknown_replay):
     """Known curves of output ratio against B: a minimum rising on both sides (roll, at 300) is
     identified; one that keeps falling until the loop diverges (pitch) and a flat one (yaw) are
-    not: the prior's range stands, and a flat curve keeps the value nearest the prior's."""
+    not: the prior's range stands without the values whose replay diverges, and a flat curve keeps
+    the value nearest the prior's."""
     ident = slow_unknown_replay.identified
 
     def ratios(b, damping):
@@ -191,7 +192,9 @@ def test_output_error_claims_only_a_minimum_that_rises_on_both_sides(slow_unknow
     assert eff["roll"].provenance == "identified" and eff["roll"].value == pytest.approx(300.0, rel=0.1)
     for axis in ("pitch", "yaw"):
         assert eff[axis].provenance == "prior", eff[axis]
-        assert eff[axis].low <= ident.effectiveness[axis].low and eff[axis].high >= ident.effectiveness[axis].high
+        # the prior's range, less the values whose replay diverges (B > 1000 here)
+        assert eff[axis].low >= ident.effectiveness[axis].low and eff[axis].high <= 1000.0
+        assert eff[axis].low <= eff[axis].value <= eff[axis].high
     prior_yaw = ident.effectiveness["yaw"].value
     grid_step = (math.log(ident.effectiveness["yaw"].high * 2) - math.log(ident.effectiveness["yaw"].low / 4)) / 8
     assert abs(math.log(eff["yaw"].value / prior_yaw)) <= grid_step / 2 + 1e-9
