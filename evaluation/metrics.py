@@ -5,7 +5,8 @@ For the valid samples k with ``start_s <= t_k < end_s`` and ``e_k = desired_k - 
 
 * ``mean_abs_error``  = mean |e_k|                          (paper Tables I-III, column 1)
 * ``std_error``       = std(e_k), ddof = 0                   (column 2); NaN from a single sample
-  (its ddof-0 spread is 0 by construction, not a measured consistency)
+  (its ddof-0 spread is 0 by construction, not a measured consistency); a window with a single
+  valid sample gives no statistic at all (:func:`window_metrics`: the error at one instant)
 * ``percent_of_mean_actual`` = mean |e_k| / D * 100   (column 3) with the denominator D the mean
   |actual| — by default (``percent_basis = "flight"``, the paper's Tables I-II) over the valid
   samples of the whole flight, one D for all its phases; with ``"phase"`` over the window's own
@@ -247,10 +248,13 @@ def window_metrics(pair: SignalPair, start_s: float, end_s: float,
     why_percent = _percent_withheld(stats, denom, spec.unit, params)
     if why_percent:
         stats = replace(stats, percent_of_mean_actual=_NAN)
+    length = end_s - start_s
+    if not withheld and stats.n == 1:
+        withheld = (f"one valid sample in {length:.1f} s: the error at one instant, not a statistic of the window"
+                    if length > 0 else "one valid sample: the error at one instant, not a statistic of the window")
     if withheld:
         stats = ErrorStats(stats.n, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN)
         why_percent = ""
-    length = end_s - start_s
     if length > 0 and np.isfinite(pair.nominal_dt_s):
         coverage = float(min(1.0, stats.n * pair.nominal_dt_s / length))
     elif length > 0:

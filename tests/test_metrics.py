@@ -379,3 +379,17 @@ def test_height_table_says_when_the_altitude_estimate_departs_from_the_barometer
     text = format_tables(evaluate(log, responses=False))
     assert "alt: CTUN.Alt departs from the barometer CTUN.BarAlt by up to" in text
     assert "the error is against that estimate, which the controller tracked, not against a measured height" in text
+
+
+def test_a_window_with_one_valid_sample_gives_no_statistic():
+    """A phase that keeps a single valid sample (peterbarker__1 flight 5 land x: one sample in
+    13 s) reports the error at one instant, not the phase's tracking: every statistic is withheld
+    with the reason, n still counts it. Two samples give numbers."""
+    t = np.arange(0, 60, 0.1)
+    des = 5.0 * np.sin(t)
+    log = _log({"ATT": _att(t, des, des + 0.5)})
+    pair = extract(log, _spec("roll", "ATT"), NO_SETTLE)
+    one = window_metrics(pair, 10.0, 10.05)
+    assert one.stats.n == 1 and math.isnan(one.stats.mean_abs_error) and "one valid sample" in one.withheld
+    two = window_metrics(pair, 10.0, 10.15)
+    assert two.stats.n == 2 and two.stats.mean_abs_error == pytest.approx(0.5) and two.withheld == ""
