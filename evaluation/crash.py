@@ -192,6 +192,10 @@ def _acceleration(log: FlightLog) -> tuple[np.ndarray, np.ndarray] | None:
     return t[ok][order], a[ok][order]
 
 
+#: the stretch before an impact (s before it: from, to) where the descent that met it is read
+PRE_IMPACT_S = (1.5, 0.2)
+
+
 def impacts(log: FlightLog, start_s: float, end_s: float, track: HeightTrack | None,
             params: CrashParameters = DEFAULT_CRASH_PARAMETERS) -> list[tuple[float, float, float]]:
     """``(time_s, peak g above/below 1 g, descent rate m/s just before)`` of each impact in the window
@@ -209,7 +213,7 @@ def impacts(log: FlightLog, start_s: float, end_s: float, track: HeightTrack | N
             continue
         descent = float("nan")
         if track is not None:
-            before = track.at(t[i] - 1.5, t[i] - 0.2)
+            before = track.at(t[i] - PRE_IMPACT_S[0], t[i] - PRE_IMPACT_S[1])
             if before.any() and np.isfinite(track.climb_mps[before]).any():
                 descent = float(-np.nanmin(track.climb_mps[before]))
         out.append((float(t[i]), float(abs(a[i] - 1.0)), descent))
@@ -380,7 +384,7 @@ def _climb(log: FlightLog, track: HeightTrack | None) -> tuple[np.ndarray, np.nd
 def _fall_onset(log: FlightLog, track: HeightTrack | None, liftoff_s: float, impact_s: float,
                 p: CrashParameters) -> float:
     """Where the fall into an impact at ``impact_s`` began: walk back from the fastest descent
-    just before the impact (0.2-1.5 s, where :func:`impacts` measures it) while the vehicle
+    just before the impact (:data:`PRE_IMPACT_S`, where :func:`impacts` measures it) while the vehicle
     descends faster than commanded by more than ``fall_margin_mps`` (:func:`_climb`; commanded: the
     target climb rate where the altitude loop logs one, else :func:`descent_limit_mps`). A descent
     as fast as commanded is no fall: the onset stays at the impact."""
@@ -388,7 +392,7 @@ def _fall_onset(log: FlightLog, track: HeightTrack | None, liftoff_s: float, imp
     if found is None:
         return impact_s
     t, climb, target = found
-    before = np.flatnonzero((t >= impact_s - 1.5) & (t < impact_s - 0.2) & np.isfinite(climb))
+    before = np.flatnonzero((t >= impact_s - PRE_IMPACT_S[0]) & (t < impact_s - PRE_IMPACT_S[1]) & np.isfinite(climb))
     if before.size == 0:
         return impact_s
     limit_mps, _ = descent_limit_mps(log.params, p.default_descent_limit_mps)

@@ -212,12 +212,16 @@ def _gaps(time_s: np.ndarray, start_s: float, end_s: float, dt: float) -> tuple[
     return tuple(Interval(float(t[i]), float(t[i + 1]), "no samples") for i in big)
 
 
+#: in a ``percent_withheld`` reason: the denominator is near zero (not: the axis moved less than its error)
+NEAR_ZERO_REASON = "no ratio to near zero"
+
+
 def _percent_withheld(stats: ErrorStats, denom: float, unit: str, params: MetricParameters) -> str:
     """Why the percentage of ``stats`` over the denominator ``denom`` is not given ("" when it is)."""
     if not np.isfinite(stats.mean_abs_error):
         return ""
     if not np.isfinite(denom) or denom <= params.floor(unit):
-        return f"mean |actual| {denom:.3g} {unit} is at most {params.floor(unit):g} {unit}: no ratio to near zero"
+        return f"mean |actual| {denom:.3g} {unit} is at most {params.floor(unit):g} {unit}: {NEAR_ZERO_REASON}"
     if denom < stats.mean_abs_error:
         return (f"mean |actual| {denom:.3g} {unit} is smaller than the mean |error| {stats.mean_abs_error:.3g} "
                 f"{unit}: the axis did not move beyond its own tracking error, the ratio would measure noise")

@@ -547,6 +547,11 @@ def _nominal_dt(time_s: np.ndarray) -> float:
     return float(np.median(steps)) if steps.size else float("nan")
 
 
+def _gap_limit_s(time_s: np.ndarray, params: SignalParameters) -> float:
+    """The longest step between samples of ``time_s`` that is no logging gap (module docstring)."""
+    return max(params.max_gap_s, params.gap_intervals * _nominal_dt(time_s))
+
+
 def _mode_number(mode) -> int | None:
     if mode.number is not None:
         return int(mode.number)
@@ -652,7 +657,7 @@ def kinematic_exclusions(log: FlightLog, spec: PairSpec, time_s: np.ndarray, act
     if t.size < 3:
         return []
     steps = np.diff(t)
-    limit = max(params.max_gap_s, params.gap_intervals * _nominal_dt(t))
+    limit = _gap_limit_s(t, params)
     gaps = np.concatenate(([0], np.cumsum(steps > limit)))
     j = np.searchsorted(t, t + window, side="left")
     inside = j < t.size
@@ -737,7 +742,7 @@ def _navigation_target(log: FlightLog, spec: PairSpec, td: np.ndarray, des: np.n
         tn, order = _sorted_times(frame)
         found = column_scale(log, msg, fld)
         vn = _field_values(frame, msg, fld)[order] * (found[0] if found else 1.0)
-        held, have = _hold_onto(tn[order], vn, td, max(params.max_gap_s, params.gap_intervals * _nominal_dt(tn[order])))
+        held, have = _hold_onto(tn[order], vn, td, _gap_limit_s(tn[order], params))
         des = np.where(in_nav & have, held, des)
     missing = in_nav & ~have
     reason = (f"placeholder: {spec.desired} is the pilot's stick, which the attitude loop ignores in navigation "
@@ -805,7 +810,7 @@ def extract(log: FlightLog, spec: PairSpec, params: SignalParameters = DEFAULT_S
     else:
         ta, aorder = _sorted_times(aframe)
         araw = _field_values(aframe, spec.actual_message, spec.actual_field)[aorder] * spec.actual_scale
-        limit = max(params.max_gap_s, params.gap_intervals * _nominal_dt(ta[aorder]))
+        limit = _gap_limit_s(ta[aorder], params)
         act, gap_ok = _interp_onto(ta[aorder], araw, td, limit, spec.angle)
     log_end = log.time_range_s[1] if log_end_s is None else log_end_s
     t_end = max(float(td[-1]), log_end if np.isfinite(log_end) else -np.inf) if td.size else None
@@ -829,14 +834,21 @@ def extract(log: FlightLog, spec: PairSpec, params: SignalParameters = DEFAULT_S
                       excluded=_merge(intervals + inactive), nominal_dt_s=dt)
 
 
+def _too_slow(spec: PairSpec, rate_hz: float, params: SignalParameters) -> str:
+    """"too slow to resolve the ... loop (needs N Hz)" when ``rate_hz`` is below
+    :attr:`SignalParameters.min_rate_hz` for the quantity of ``spec``, else ""."""
+    need = params.min_rate_hz.get(spec.quantity)
+    if need is None or not np.isfinite(rate_hz) or rate_hz >= need:
+        return ""
+    return f"too slow to resolve the {spec.loop} loop (needs {need:g} Hz)"
+
+
 def rate_shortfall(pair: SignalPair, params: SignalParameters = DEFAULT_SIGNAL_PARAMETERS) -> str:
     """Why ``pair`` is logged too slowly to resolve its loop ("" when it is not): below
     :attr:`SignalParameters.min_rate_hz` for its quantity. Its samples then describe the samples,
     not the loop, so no tracking metric of it is given (:func:`flightlog.evaluation.document.evaluate`)."""
-    need = params.min_rate_hz.get(pair.spec.quantity)
-    if need is None or not pair.time_s.size or not np.isfinite(pair.rate_hz) or pair.rate_hz >= need:
-        return ""
-    return f"at {pair.rate_hz:.2g} Hz: too slow to resolve the {pair.spec.loop} loop (needs {need:g} Hz)"
+    slow = _too_slow(pair.spec, pair.rate_hz, params) if pair.time_s.size else ""
+    return f"at {pair.rate_hz:.2g} Hz: {slow}" if slow else ""
 
 
 def pair_flags(pairs: "dict[str, SignalPair]", params: SignalParameters = DEFAULT_SIGNAL_PARAMETERS) -> list[Flag]:
@@ -957,9 +969,8 @@ def data_sufficiency(log: FlightLog) -> list[SufficiencyRow]:
         note = spec.note
         if not spec.same_message:
             note = (note + "; " if note else "") + "cross-message: actual interpolated"
-        need = DEFAULT_SIGNAL_PARAMETERS.min_rate_hz.get(spec.quantity)
-        if need is not None and np.isfinite(rate) and rate < need:
-            note = (note + "; " if note else "") + (f"too slow to resolve the {spec.loop} loop (needs {need:g} Hz): "
-                                                    f"no tracking metric")
+        slow = _too_slow(spec, rate, DEFAULT_SIGNAL_PARAMETERS)
+        if slow:
+            note = (note + "; " if note else "") + f"{slow}: no tracking metric"
         rows.append(SufficiencyRow(axis, spec.desired, spec.actual, True, rate, int(t.size), note))
     return rows

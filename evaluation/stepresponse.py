@@ -55,7 +55,7 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 
 from flightlog.evaluation.logseries import clean_dict, flight_window, frame_of, logged_rate_hz, stretches, values
-from flightlog.evaluation.signals import DEFAULT_SIGNAL_PARAMETERS, PairSpec, SignalPair, extract, resolve
+from flightlog.evaluation.signals import DEFAULT_SIGNAL_PARAMETERS, PairSpec, SignalPair, extract_once, resolve
 from flightlog.log import FlightLog
 
 RATE_AXES = ("roll_rate", "pitch_rate", "yaw_rate")
@@ -250,7 +250,7 @@ def rate_pair(log: FlightLog, axis: str, pairs: Mapping[str, SignalPair] | None 
     pair = (pairs or {}).get(axis)
     if pair is None or pair.spec.loop != "rate":
         spec = resolve(log, axis)
-        pair = extract(log, spec, DEFAULT_SIGNAL_PARAMETERS) if spec is not None else None
+        pair = extract_once(log, spec, DEFAULT_SIGNAL_PARAMETERS) if spec is not None else None
     if pair is not None and pair.spec.desired_message.startswith("ATTITUDE"):
         pair = None  # telemetry: never fast enough, and not the loop's own samples
     rate = pair.rate_hz if pair is not None else float("nan")

@@ -14,6 +14,7 @@ import math
 
 from flightlog.evaluation.document import Evaluation, FlightEvaluation
 from flightlog.evaluation.height import ESTIMATE_FAULT
+from flightlog.evaluation.metrics import NEAR_ZERO_REASON
 
 _PERCENT_TEXT = {
     "flight": "mean |error| / mean |actual| over the whole flight (one denominator for all phases, as the paper)",
@@ -105,7 +106,7 @@ def _withheld_lines(flight: FlightEvaluation, axes: list[str]) -> list[str]:
             elif m.withheld:
                 whys.setdefault(m.withheld, []).append(pe.phase.name)
             elif m.percent_withheld:
-                (floor if "at most" in m.percent_withheld else noise).append((pe.phase.name, m))
+                (floor if m.percent_withheld.endswith(NEAR_ZERO_REASON) else noise).append((pe.phase.name, m))
         lines += [f"  {a}: no sample in {', '.join(names)}: {why}" for why, names in empty.items()]
         lines += [f"  {a}: no number in {', '.join(names)}: {why}" for why, names in whys.items()]
         if noise:

@@ -367,7 +367,6 @@ class EffectivenessFit:
     lag_s: float
     n: int
     rate_hz: float
-    values_by_lag: Mapping[float, float] = field(default_factory=dict)
 
 
 def _lagged(u: np.ndarray, t: np.ndarray, tau_s: float, sub: int = 8) -> tuple[np.ndarray, np.ndarray]:
@@ -396,7 +395,6 @@ def fit_effectiveness(time_s: np.ndarray, rate: np.ndarray, output: np.ndarray,
     Returns None when fewer than 50 samples are usable.
     """
     best = None
-    by_lag: dict[float, float] = {}
     rate_hz = 1.0 / float(np.median(np.diff(time_s))) if len(time_s) > 1 else float("nan")
     window = max(3, int(round(HIGHPASS_WINDOW_S * rate_hz)))
     for lag in LAGS_S:
@@ -422,10 +420,9 @@ def fit_effectiveness(time_s: np.ndarray, rate: np.ndarray, output: np.ndarray,
         ss = float(np.dot(y, y))
         r2 = 1.0 - float(np.dot(resid, resid)) / ss if ss > 0 else 0.0
         se = math.sqrt(float(np.dot(resid, resid)) / max(y.size - 1, 1) / float(np.dot(x, x)))
-        by_lag[lag] = b
         if best is None or r2 > best.r2:
             best = EffectivenessFit(b, se, r2, lag, int(y.size), rate_hz)
-    return dataclasses.replace(best, values_by_lag=by_lag) if best is not None else None
+    return best
 
 
 def _lowpass(w: np.ndarray, hz: float) -> np.ndarray:
