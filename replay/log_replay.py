@@ -73,6 +73,7 @@ from flightlog.replay.tuning import (
 from flightlog.replay.tuning import environment as tuning_env
 from flightlog.replay.simulate import REC_X, DEFAULT_DT_S, DISTURBANCE_RATE_HZ, SimulationResult, simulate
 from flightlog.replay.vehicle import GRAVITY_MPS2, SIM_PARAMS, VehicleParams, vehicle_from_params
+from flightlog.replay.warm_start import estimated_rate_integrators
 
 SCHEMA = "flightlog.replay/2"
 DEFAULT_CONTROLLERS = ("as_flown", "hybrid", "cascade_pid")
@@ -417,7 +418,8 @@ def _warm_memory(ctrl: Controller, recon: Reconstruction, plant: _Plant, rec: Re
 
     ``as_flown``: the recorded controller's rate integrators -- as logged (PIDR/PIDP/PIDY.I at
     the window start) where the log has them, else estimated from the recorded rate loop over
-    the window's first :data:`WARM_START_S` (output - P x error - FF x target); in full
+    the window's first seconds with the integrators' own evolution
+    (:func:`flightlog.replay.warm_start.estimated_rate_integrators`); in full
     mode also the position loops' integrators (:func:`_position_integrators`). These and the
     plant's initial state are the only uses of recorded controller signals outside the
     reconstruction. Other controllers: in equilibrium with the mean reconstructed disturbance there
@@ -425,18 +427,12 @@ def _warm_memory(ctrl: Controller, recon: Reconstruction, plant: _Plant, rec: Re
     """
     t0 = recon.time_s[0]
     if isinstance(ctrl, AsFlown) and rec.rate_targets is not None and rec.rate_outputs is not None:
-        t = rec.rates.time_s
-        head = (t >= t0) & (t <= t0 + WARM_START_S)
-        if head.any():
-            g = ctrl.gains
-            target = np.column_stack(
-                [rec.rate_targets.at(t[head], i) for i in range(3)])
-            error = target - rec.rates.values[head]
-            out = np.column_stack([rec.rate_outputs.at(t[head], i) for i in range(3)])
-            values = (out - error * np.asarray(g.rat_p) - target * np.asarray(g.rat_ff)).mean(axis=0)
-            logged = rec.rate_integrators
-            if logged is not None and logged.time_s[0] <= t0 <= logged.time_s[-1]:
-                values = np.array([float(logged.at(np.array([t0]), i)[0]) for i in range(3)])
+        logged = rec.rate_integrators
+        if logged is not None and logged.time_s[0] <= t0 <= logged.time_s[-1]:
+            values = np.array([float(logged.at(np.array([t0]), i)[0]) for i in range(3)])
+        else:
+            values = estimated_rate_integrators(rec, ctrl.gains, t0, float(recon.time_s[-1]))
+        if values is not None:
             memory = ctrl.integrator_memory(values)
             if ref is not None and ref.mode == "full":
                 found = _position_integrators(ctrl, rec, ref, t0)

@@ -75,6 +75,7 @@ def test_warm_start_takes_the_logged_rate_integrators_where_the_log_has_them():
     from flightlog.replay.kernels import PID_INTEG, PID_SLOTS
     from flightlog.replay.log_replay import _warm_memory
     from flightlog.replay.recorded import Channel, RecordedSignals
+    from flightlog.replay.warm_start import estimated_rate_integrators
 
     ctrl = AsFlown(VEHICLE, as_flown_gains(PARAMS_3_4))
     t = np.arange(10.0, 12.0, 0.02)
@@ -88,14 +89,44 @@ def test_warm_start_takes_the_logged_rate_integrators_where_the_log_has_them():
 
     base = dict(rates=Channel(t, rate, "RATE", "rad/s"), rate_targets=Channel(t, target, "RATE", "rad/s"),
                 rate_outputs=Channel(t, out, "RATE", "1"))
-    g = ctrl.gains
-    # without PID messages: output - P x error - FF x target over the window's first 0.5 s
-    expected = [0.05 - g.rat_p[i] * 0.1 - g.rat_ff[i] * 0.2 for i in range(3)]
-    assert integrators(RecordedSignals(**base)) == pytest.approx(expected, abs=1e-12)
+    # without PID messages: the estimate from the recorded loop (the next test holds it to a known answer)
+    expected = estimated_rate_integrators(RecordedSignals(**base), ctrl.gains, 10.5, 11.0)
+    assert integrators(RecordedSignals(**base)) == pytest.approx(np.clip(expected, -0.5, 0.5), abs=1e-12)
     # with them: the logged integrators at the window start (PIDR/PIDP/PIDY.I), not the estimate
     logged = np.column_stack([0.01 * (t - 10.0), -0.02 * ones[:, 1], 0.003 * ones[:, 2]])
     rec = RecordedSignals(**base, rate_integrators=Channel(t, logged, "PIDR.I,PIDP.I,PIDY.I", "1"))
     assert integrators(rec) == pytest.approx([0.005, -0.02, 0.003], abs=1e-12)
+
+
+def test_rate_integrators_are_estimated_with_their_own_evolution():
+    """Known answer: a rate PID with integrator, D and feed-forward, sampled at 10 Hz through a
+    manoeuvre. The estimate at the window start recovers the integrator's starting value; the
+    average of output - P x error - FF x target alone (the estimate before) misses it by the
+    integrator's movement over the stretch."""
+    from flightlog.replay.recorded import Channel, RecordedSignals
+    from flightlog.replay.warm_start import estimated_rate_integrators
+
+    g = as_flown_gains(PARAMS_3_4)
+    t = np.arange(20.0, 30.0, 0.1)
+    i0 = np.array([0.03, -0.04, 0.01])
+    phase = np.array([0.0, 1.0, 2.0])
+    error = 0.3 * np.sin(2.0 * (t[:, None] - 20.0) + phase) + 0.2       # rad/s, a manoeuvre and a bias
+    d_error = 0.6 * np.cos(2.0 * (t[:, None] - 20.0) + phase)
+    integral = (-0.15 * np.cos(2.0 * (t[:, None] - 20.0) + phase) + 0.15 * np.cos(phase)) + 0.2 * (t[:, None] - 20.0)
+    target = 0.5 * np.cos(1.5 * t)[:, None] * np.ones(3)
+    output = (np.asarray(g.rat_p) * error + i0 + np.asarray(g.rat_i) * integral + np.asarray(g.rat_d) * d_error
+              + np.asarray(g.rat_ff) * target)
+    rec = RecordedSignals(rates=Channel(t, target - error, "RATE", "rad/s"),
+                          rate_targets=Channel(t, target, "RATE", "rad/s"), rate_outputs=Channel(t, output, "RATE", "1"))
+    start = 21.0
+    got = estimated_rate_integrators(rec, g, start, 30.0)
+    truth = np.array([i0[a] + g.rat_i[a] * np.interp(start, t, integral[:, a]) for a in range(3)])
+    assert got == pytest.approx(truth, abs=2e-4)
+    head = (t >= start) & (t <= start + 0.5)
+    before = (output[head] - np.asarray(g.rat_p) * error[head] - np.asarray(g.rat_ff) * target[head]).mean(axis=0)
+    assert np.max(np.abs(before - truth)) > 10 * 2e-4
+    # a stretch with one sample cannot be fitted
+    assert estimated_rate_integrators(rec, g, 29.95, 30.0) is None
 
 
 def test_pid_integrators_are_read_per_normalised_output_unit():

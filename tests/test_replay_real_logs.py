@@ -107,14 +107,12 @@ def test_self_replay_runs_on_every_real_log_with_rate(self_replays):
 
 
 def test_median_self_replay_ratio_over_the_real_flights(self_replays):
-    """The issue's goal is a median ratio <= 0.3 for roll, pitch and yaw; measured (attitude mode,
-    9 flights, 10-50 Hz RATE, estimator-correction model: the simulated estimate vs ATT) roll 0.33,
-    pitch 0.29, yaw 0.17: the vehicle's rates taken before the gyro filter (0.33 / 0.31 / 0.17 with
-    the logged rates flown as the plant's) and 3.3's angle controller by mode (`dronekitla` 1.12 /
-    0.86 -> 0.59 / 0.36); 0.45 / 0.34 / 0.23 before the rate-loop fixes (yaw feed-forward without
-    the target's discontinuities, 3.3's yaw feed-forward, logged rate integrators, the 3.x throttle
-    cut); without the estimator model 0.50 / 0.43 / 0.64. The goal is met on pitch and yaw; this
-    guards what is achieved (docs/replay_real_logs.md)."""
+    """The issue's goal: a median ratio <= 0.3 for roll, pitch and yaw. Measured (attitude mode,
+    9 flights, 10-50 Hz RATE, estimator-correction model: the simulated estimate vs ATT) roll 0.29,
+    pitch 0.26, yaw 0.16, with the rate integrators at each window start estimated with their own
+    evolution over 2 s (0.33 / 0.26 / 0.17 with a 0.5 s average of output - P x error:
+    `beastayyg` flight 2 roll 0.33 -> 0.29); 0.45 / 0.34 / 0.23 before the rate-loop fixes;
+    without the estimator model 0.50 / 0.43 / 0.64 (docs/replay_real_logs.md)."""
     ratios = {axis: [] for axis in ("roll", "pitch", "yaw")}
     for result in self_replays.values():
         for fid in result.runs[0].flight_fidelity:
@@ -123,8 +121,7 @@ def test_median_self_replay_ratio_over_the_real_flights(self_replays):
                     ratios[axis].append(fid[axis]["ratio"])
     for axis, values in ratios.items():
         assert len(values) >= 5, axis
-        bound = {"roll": 0.36, "pitch": 0.30, "yaw": 0.20}[axis]
-        assert float(np.median(values)) < bound, (axis, sorted(values))
+        assert float(np.median(values)) <= 0.30, (axis, sorted(values))
 
 
 def test_median_full_self_replay_ratio_where_position_targets_exist():
