@@ -5,8 +5,10 @@ For the valid samples k with ``start_s <= t_k < end_s`` and ``e_k = desired_k - 
 
 * ``mean_abs_error``  = mean |e_k|                          (paper Tables I-III, column 1)
 * ``std_error``       = std(e_k), ddof = 0                   (column 2); NaN from a single sample
-  (its ddof-0 spread is 0 by construction, not a measured consistency); a window with a single
-  valid sample gives no statistic at all (:func:`window_metrics`: the error at one instant)
+  (its ddof-0 spread is 0 by construction, not a measured consistency); a window with fewer than
+  :attr:`MetricParameters.min_samples` (5) valid samples gives no statistic at all
+  (:func:`window_metrics`: one sample is the error at one instant, a few are a moment of the
+  window, and their spread says nothing of its consistency)
 * ``percent_of_mean_actual`` = mean |e_k| / D * 100   (column 3) with the denominator D the mean
   |actual| — by default (``percent_basis = "flight"``, the paper's Tables I-II) over the valid
   samples of the whole flight, one D for all its phases; with ``"phase"`` over the window's own
@@ -46,11 +48,15 @@ class MetricParameters:
         (default 0.05 m, 0.05 m/s, 0.1 deg, 0.1 deg/s).
     percentile : float
         The high percentile of |e| reported as ``p95_abs_error`` (default 95).
+    min_samples : int
+        Fewest valid samples a window's statistics are given from (default 5); with fewer every
+        statistic is withheld, with the reason.
     """
 
     min_mean_abs_actual: dict = field(default_factory=lambda: {"m": 0.05, "m/s": 0.05, "deg": 0.1,
                                                                 "deg/s": 0.1})
     percentile: float = 95.0
+    min_samples: int = 5
 
     def floor(self, unit: str) -> float:
         return float(self.min_mean_abs_actual.get(unit, 1e-9))
@@ -228,6 +234,14 @@ def _percent_withheld(stats: ErrorStats, denom: float, unit: str, params: Metric
     return ""
 
 
+def _too_few(n: int, length_s: float, min_samples: int) -> str:
+    where = f" in {length_s:.1f} s" if length_s > 0 else ""
+    if n == 1:
+        return f"one valid sample{where}: the error at one instant, not a statistic of the window"
+    return (f"{n} valid samples{where}: too few for a statistic of the window (at least {min_samples}; a few "
+            "samples are a moment of it, and their spread says nothing of its consistency)")
+
+
 def window_metrics(pair: SignalPair, start_s: float, end_s: float,
                    params: MetricParameters = DEFAULT_METRIC_PARAMETERS, *,
                    denominator: float | None = None, withheld: str = "") -> AxisMetrics:
@@ -253,9 +267,8 @@ def window_metrics(pair: SignalPair, start_s: float, end_s: float,
     if why_percent:
         stats = replace(stats, percent_of_mean_actual=_NAN)
     length = end_s - start_s
-    if not withheld and stats.n == 1:
-        withheld = (f"one valid sample in {length:.1f} s: the error at one instant, not a statistic of the window"
-                    if length > 0 else "one valid sample: the error at one instant, not a statistic of the window")
+    if not withheld and 0 < stats.n < params.min_samples:
+        withheld = _too_few(stats.n, length, params.min_samples)
     if withheld:
         stats = ErrorStats(stats.n, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN)
         why_percent = ""

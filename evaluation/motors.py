@@ -314,6 +314,12 @@ def hover_throttle(log: FlightLog, start_s: float, end_s: float, linearised: boo
     return HoverThrottle(median, learned, param, pname, twr, source, note)
 
 
+
+def _finite_mean(values: np.ndarray) -> float:
+    """Mean of the finite values; NaN (without numpy's empty-slice warning) when there are none."""
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if finite.size else float("nan")
+
 def motors(log: FlightLog, start_s: float, end_s: float) -> Motors:
     """Motor outputs of ``log`` over ``[start_s, end_s]`` (s since boot); see the module docstring."""
     lo, hi, range_source = ardupilot.motor_pwm_range(log.params)
@@ -374,8 +380,8 @@ def motors(log: FlightLog, start_s: float, end_s: float) -> Motors:
         at_min = v <= bottom + 1.0
         any_max |= at_max
         any_min |= at_min
-        thrust = float(np.nanmean(thrust_from_pwm(v, lo, hi, spin_min, spin_max, expo))) if linearised else None
-        level.append(thrust if linearised else float(np.nanmean(v)) - bottom)
+        thrust = _finite_mean(thrust_from_pwm(v, lo, hi, spin_min, spin_max, expo)) if linearised else None
+        level.append(thrust if linearised else _finite_mean(v) - bottom)
         finite = v[np.isfinite(v)]
         stats.append(MotorStats(m, out, columns[out], int(finite.size),
                                 float(finite.mean()) if finite.size else float("nan"),

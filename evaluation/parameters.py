@@ -24,7 +24,7 @@ from typing import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
-from flightlog.ardupilot import non_finite_params, non_finite_params_note
+from flightlog.ardupilot import int_setting, non_finite_params, non_finite_params_note
 from flightlog.evaluation.logseries import clean_dict, frame_of
 from flightlog.log import FlightLog
 
@@ -40,9 +40,9 @@ def change_kind(name: str, params) -> str:
     module docstring)."""
     if _HOUSEKEEPING.match(name):
         return "housekeeping"
-    if name == "MOT_THST_HOVER" and int(params.get("MOT_HOVER_LEARN", 0) or 0) == 2:
+    if name == "MOT_THST_HOVER" and int_setting(params, "MOT_HOVER_LEARN") == 2:
         return "learned"
-    if _COMPASS_OFFSETS.match(name) and int(params.get("COMPASS_LEARN", 0) or 0) > 0:
+    if _COMPASS_OFFSETS.match(name) and int_setting(params, "COMPASS_LEARN") > 0:
         return "learned"
     if _GYRO_OFFSETS.match(name):
         return "learned"

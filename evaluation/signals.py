@@ -384,9 +384,10 @@ class SignalPair:
 
 
 def wrap_deg(angle_deg: np.ndarray | float) -> np.ndarray:
-    """Wrap angles in degrees to (-180, 180]."""
+    """Wrap angles in degrees to (-180, 180] (NaN for non-finite angles, without a warning)."""
     a = np.asarray(angle_deg, dtype=np.float64)
-    return 180.0 - np.mod(180.0 - a, 360.0)
+    with np.errstate(invalid="ignore"):
+        return 180.0 - np.mod(180.0 - a, 360.0)
 
 
 # ----------------------------------------------------------------------------- value access

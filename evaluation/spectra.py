@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from flightlog.ardupilot import int_setting
 from flightlog.evaluation.dsp import find_peaks, periodogram
 from flightlog.evaluation.filters import motor_throttle
 from flightlog.evaluation.logseries import (clean_dict, frame_of, instance_frames, logged_rate_hz, rows_between,
@@ -237,7 +238,7 @@ def _imu_segments(log: FlightLog, sensor: str, instance: int, start_s: float, en
 
 
 def _batch_stage(log: FlightLog, isb_instance: int, n_imu: int | None = None) -> tuple[int, str]:
-    opt = int(log.params.get("INS_LOG_BAT_OPT", 0) or 0)
+    opt = int_setting(log.params, "INS_LOG_BAT_OPT")
     if opt & 4:
         n_imu = len(imu_instances(log)) if n_imu is None else n_imu
         if n_imu == 0:

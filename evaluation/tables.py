@@ -155,8 +155,7 @@ def flight_tables(flight: FlightEvaluation) -> str:
         lines += _render(headers, rows)
         sources = sorted({f"{a}: {m.desired} vs {m.actual}" for pe in flight.phases for a in present
                           if (m := pe.axis(a)) is not None})
-        counts = ", ".join(f"{pe.phase.name} {max((m.n for a in present if (m := pe.axis(a)) is not None), default=0)}"
-                           for pe in flight.phases)
+        counts = ", ".join(_phase_count(pe, present) for pe in flight.phases)
         lines.append("  " + "; ".join(sources))
         lines.append(f"  samples per phase: {counts}")
         marked = sorted({f"{a}: {m.percent_frame_dependent}" for pe in flight.phases for a in present
@@ -169,6 +168,24 @@ def flight_tables(flight: FlightEvaluation) -> str:
                       f"the controller tracked, not against a measured height"
                       for g in f.flags if g.kind == "ekf" and ESTIMATE_FAULT in g.message][:1]
     return "\n".join(lines)
+
+
+#: a phase's samples cover less than this fraction of it: the count says how much
+PARTIAL_COVERAGE = 0.5
+
+
+def _phase_count(pe, present) -> str:
+    """``"flight 102 (8 % of the phase; the rest: mode STABILIZE has no xy loop)"``: the most
+    samples any of the table's axes has in the phase, and where they cover less than
+    :data:`PARTIAL_COVERAGE` of it, how much and the main exclusion of the rest (the statistics
+    then describe that part of the phase only)."""
+    best = max((m for a in present if (m := pe.axis(a)) is not None), key=lambda m: m.n, default=None)
+    if best is None:
+        return f"{pe.phase.name} 0"
+    text = f"{pe.phase.name} {best.n}"
+    if best.n and best.coverage == best.coverage and best.coverage < PARTIAL_COVERAGE:
+        text += f" ({best.coverage * 100:.0f} % of the phase; the rest: {_main_exclusion(best)})"
+    return text
 
 
 def format_tables(evaluation: Evaluation) -> str:

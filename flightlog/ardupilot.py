@@ -674,6 +674,16 @@ HELI_SCOPE = ("traditional helicopter ({why}): the multirotor results do not app
               "multirotor; the attitude and height tracking errors are the helicopter's own")
 
 
+def int_setting(params, name: str, default: int = 0) -> int:
+    """An integer setting (a bitmask, an enable) from ``params``; ``default`` when absent, not a
+    number or not finite (a damaged PARM row must not stop the analysis)."""
+    try:
+        value = float(params.get(name, default))
+    except (TypeError, ValueError):
+        return default
+    return int(value) if math.isfinite(value) else default
+
+
 def non_finite_params(params) -> list[str]:
     """Names (sorted) of the parameters whose value is NaN or infinite. ArduPilot computes with
     such a value wherever it reads it (e.g. COMPASS_MOT_* at NaN zero the compass whenever the

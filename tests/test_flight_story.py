@@ -361,11 +361,12 @@ def test_hops_in_one_armed_interval_are_one_flight():
 def test_rtl_final_descent_placeholder_is_excluded():
     """3.1 RTL final descent: CTUN.DAlt logged as exactly 0 while descending from 15 m."""
     height = ramp((0, 0), (15, 0), (30, 15), (100, 15), (130, 0), (140, 0))
-    des = lambda t: np.where(t < 100, height(t) + 0.2, 0.0)  # noqa: E731
+    des = lambda t: np.where(t < 102, height(t) + 0.2, 0.0)  # noqa: E731  (the placeholder from 102 s)
     log = story_log(140, height, lifting(14.5, 130.5), arm=(10.0, 135.0), desired_alt=des,
                     modes=[(1.0, 2, "ALT_HOLD"), (90.0, 6, "RTL")])
     ev = evaluate(log)
     land = ev.flights[0].phase("land").axis("alt")
+    assert land.stats.n >= 5  # the real target's first seconds of the descent
     assert land.stats.mean_abs_error == pytest.approx(0.2, abs=1e-6)  # only the real target is scored
     assert any(iv.reason.startswith("placeholder: CTUN.DAlt logged as exactly 0") for iv in land.excluded)
     assert any(f.kind == "placeholder_setpoint" for f in ev.flights[0].flags)

@@ -363,6 +363,28 @@ def test_tables_say_why_a_cell_has_no_sample():
     assert "alt: no sample in takeoff, flight, land: mode STABILIZE has no z loop" in text
 
 
+def test_tables_say_how_much_of_a_phase_its_samples_cover():
+    """ALT_HOLD from 75 s only: the flight phase's height statistics come from its last seconds,
+    and the sample count says what fraction of the phase that is and why the rest is missing;
+    a phase covered in full gets no such note."""
+    from dataclasses import replace as _replace
+
+    from flightlog.evaluation import evaluate
+    from flightlog.evaluation.tables import format_tables
+
+    log = _replace(_flight_log(), modes=(ModeChange(1.0, 0, "STABILIZE"), ModeChange(75.0, 2, "ALT_HOLD")))
+    result = evaluate(log, responses=False)
+    flight = result.flights[0].phase("flight")
+    alt = flight.axis("alt")
+    length = flight.phase.end_s - flight.phase.start_s
+    expected = (flight.phase.end_s - 75.0) / length
+    assert alt.coverage == pytest.approx(expected, abs=0.02) and alt.coverage < 0.5
+    text = format_tables(result)
+    assert f"flight {alt.n} ({alt.coverage * 100:.0f} % of the phase; the rest: mode STABILIZE has no z loop)" in text
+    full = format_tables(evaluate(_flight_log(), responses=False))
+    assert "% of the phase" not in full
+
+
 def test_height_table_says_when_the_altitude_estimate_departs_from_the_barometer():
     """CTUN.Alt runs away from the barometer (an altitude-estimate fault): the height error is
     against an estimate the log itself contradicts, and the height table says so."""
@@ -381,15 +403,18 @@ def test_height_table_says_when_the_altitude_estimate_departs_from_the_barometer
     assert "the error is against that estimate, which the controller tracked, not against a measured height" in text
 
 
-def test_a_window_with_one_valid_sample_gives_no_statistic():
+def test_a_window_with_too_few_valid_samples_gives_no_statistic():
     """A phase that keeps a single valid sample (peterbarker__1 flight 5 land x: one sample in
-    13 s) reports the error at one instant, not the phase's tracking: every statistic is withheld
-    with the reason, n still counts it. Two samples give numbers."""
+    13 s) reports the error at one instant, not the phase's tracking; a few samples
+    (`joeydouglas` land alt: 3 samples over 1 % of the phase) a moment of it: every statistic is
+    withheld with the reason, n still counts them. Five samples give numbers."""
     t = np.arange(0, 60, 0.1)
     des = 5.0 * np.sin(t)
     log = _log({"ATT": _att(t, des, des + 0.5)})
     pair = extract(log, _spec("roll", "ATT"), NO_SETTLE)
     one = window_metrics(pair, 10.0, 10.05)
     assert one.stats.n == 1 and math.isnan(one.stats.mean_abs_error) and "one valid sample" in one.withheld
-    two = window_metrics(pair, 10.0, 10.15)
-    assert two.stats.n == 2 and two.stats.mean_abs_error == pytest.approx(0.5) and two.withheld == ""
+    four = window_metrics(pair, 10.0, 10.35)
+    assert four.stats.n == 4 and math.isnan(four.stats.std_error) and "4 valid samples in 0.3 s" in four.withheld
+    five = window_metrics(pair, 10.0, 10.45)
+    assert five.stats.n == 5 and five.stats.mean_abs_error == pytest.approx(0.5) and five.withheld == ""

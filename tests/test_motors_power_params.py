@@ -228,6 +228,18 @@ def test_change_kinds():
     assert change_kind("COMPASS_OFS_X", {"COMPASS_LEARN": 1}) == "learned"
     assert change_kind("COMPASS_OFS_X", {"COMPASS_LEARN": 0}) == "set"
     assert change_kind("MOT_THST_HOVER", {"MOT_HOVER_LEARN": 0}) == "set"
+    assert change_kind("MOT_THST_HOVER", {"MOT_HOVER_LEARN": 2.0}) == "learned"
+    # a damaged PARM row (NaN, inf) is no setting, not a crash (fuzz seed 20, a tlog with NaN values)
+    assert change_kind("MOT_THST_HOVER", {"MOT_HOVER_LEARN": float("nan")}) == "set"
+    assert change_kind("COMPASS_OFS_X", {"COMPASS_LEARN": float("inf")}) == "set"
+
+
+def test_integer_settings_tolerate_damaged_values():
+    from flightlog.ardupilot import int_setting
+
+    assert int_setting({"INS_LOG_BAT_OPT": 4.0}, "INS_LOG_BAT_OPT") == 4
+    assert int_setting({}, "INS_LOG_BAT_OPT") == 0
+    assert int_setting({"X": float("nan")}, "X") == 0 and int_setting({"X": "junk"}, "X", 3) == 3
 
 
 @pytest.mark.real_logs
