@@ -27,8 +27,12 @@ Quantities:
   filtered, on samples at >= :data:`MIN_IDENTIFY_RATE_HZ`, is reported in the note but not
   used: closed-loop data biases it (the disturbance and the output are correlated through the
   feedback; on known truth at 50 Hz it gave yaw 20.2 +- 1.5 rad/s^2 for a true 16.4).
+  Where the log has a SYSTEMID chirp (SIDS / SIDD), ``flightlog.replay.sysid`` identifies the
+  chirped axis's effectiveness from the frequency response against the logged chirp, which the
+  disturbance does not bias (``identified``; the output error then leaves that axis alone).
 * motor time constant: a ``prior`` of :data:`MOTOR_TAU_PRIOR_S` (it stands for the loop and ESC
-  delay too); the least-squares fit's best lag is biased with its effectiveness.
+  delay too), or ``identified`` by a SYSTEMID chirp; the least-squares fit's best lag is biased
+  with its effectiveness.
 * mass: a ``prior`` (it does not enter the accelerations; it only sizes the simulated rotors).
 """
 
@@ -477,8 +481,8 @@ def stable_effectiveness(axis: str, gains: AsFlownGains, motor_tau_s: float = MO
 
 def _prior_effectiveness(axis: str, gains: AsFlownGains) -> Estimate:
     stable = stable_effectiveness(axis, gains)
-    why = ("the data cannot identify it (needs RATE at >= "
-           f"{MIN_IDENTIFY_RATE_HZ:g} Hz with a clean fit, or SYSID/AUTOTUNE segments)")
+    why = ("the data cannot identify it in closed loop (output error may still find a clear minimum); a SYSTEMID "
+           "chirp (SIDS/SIDD) logged with RATE at >= 50 Hz would")
     i = AXES.index(axis)
     if stable is not None:
         lo, mid, hi = stable

@@ -169,7 +169,8 @@ class ReplayWindow:
 
 
 def replay_windows(flights: Sequence[Flight], time_bases: Sequence[np.ndarray],
-                   span_s: tuple[float, float], min_length_s: float = MIN_WINDOW_S) -> tuple[list[ReplayWindow], list[str]]:
+                   span_s: tuple[float, float], min_length_s: float = MIN_WINDOW_S,
+                   excluded: Sequence[tuple[float, float, str]] = ()) -> tuple[list[ReplayWindow], list[str]]:
     """The windows of each flight that are replayed (module docstring), and notes.
 
     Parameters
@@ -180,6 +181,8 @@ def replay_windows(flights: Sequence[Flight], time_bases: Sequence[np.ndarray],
         Sample times of every signal the replay reads; a logging gap in any of them splits.
     span_s : (start, end)
         Where the needed setpoints exist.
+    excluded : sequence of (start_s, end_s, reason)
+        Further stretches not replayed (a SYSTEMID chirp the model cannot fly), each noted.
     """
     notes: list[str] = []
     pieces: list[tuple[float, float, int]] = []
@@ -193,6 +196,10 @@ def replay_windows(flights: Sequence[Flight], time_bases: Sequence[np.ndarray],
             pieces += [(a, b, flight.index) for a, b in _subtract((max(lo, span_s[0]), min(hi, span_s[1])), holes)]
     else:
         pieces = [(span_s[0], span_s[1], 0)]
+    for lo, hi, why in excluded:
+        if any(a < hi and b > lo for a, b, _ in pieces):
+            notes.append(f"{lo:.1f}-{hi:.1f} s not replayed: {why}")
+            pieces = [(a, b, index) for a0, b0, index in pieces for a, b in _subtract((a0, b0), [(lo, hi)])]
     windows: list[ReplayWindow] = []
     for lo, hi, index in pieces:
         spans = [(lo, hi)]

@@ -73,6 +73,7 @@ from flightlog.replay.tuning import (
 from flightlog.replay.tuning import environment as tuning_env
 from flightlog.replay.simulate import REC_X, DEFAULT_DT_S, DISTURBANCE_RATE_HZ, SimulationResult, simulate
 from flightlog.replay.vehicle import GRAVITY_MPS2, SIM_PARAMS, VehicleParams, vehicle_from_params
+from flightlog.replay.sysid import identify_segment, sysid_segments, unreplayed_spans, with_sysid
 from flightlog.replay.warm_start import estimated_rate_integrators
 
 SCHEMA = "flightlog.replay/2"
@@ -657,8 +658,10 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
         bases += [rec.rates.time_s, rec.attitude.time_s]
         if plan.mode == "full" and rec.velocity is not None:
             bases.append(rec.velocity.time_s)
+    chirps = sysid_segments(log)
     if flights or not log.armed_intervals():
-        windows, wnotes = replay_windows(flights, bases, setpoint_span(plan.pairs, plan.needed))
+        windows, wnotes = replay_windows(flights, bases, setpoint_span(plan.pairs, plan.needed),
+                                         excluded=unreplayed_spans(chirps))
         notes += wnotes
     else:
         windows = []
@@ -669,6 +672,8 @@ def replay_log(log: FlightLog, *, mode: str = "full", controllers: Sequence[str]
     known, vehicle_source = _known_vehicle(log, vehicle)
     airborne = [(w.start_s, w.end_s) for w in windows]
     ident = identify(vrec, log.params, gains, airborne, frame_class_of(log)) if known is None else None
+    if ident is not None and chirps:
+        ident = with_sysid(ident, [e for e in (identify_segment(vrec, c) for c in chirps) if e is not None])
     if ident is not None:
         notes += list(ident.notes)
         by_flight: dict[int, list[tuple[float, float]]] = {}

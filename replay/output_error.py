@@ -33,6 +33,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from flightlog.replay.identify import AXES, Estimate, IdentifiedVehicle
+from flightlog.replay.sysid import from_chirp
 
 GRID_POINTS = 9
 #: rate damping levels tried, per axis (roll, pitch, yaw), 1/s
@@ -104,6 +105,12 @@ def refine_effectiveness(ident: IdentifiedVehicle,
     hi = np.array([ident.effectiveness[a].high * 2.0 for a in AXES])
     fractions = np.linspace(0.0, 1.0, GRID_POINTS)
     grid = np.exp(np.log(lo)[None, :] + fractions[:, None] * (np.log(hi) - np.log(lo))[None, :])
+    # an axis identified before (a SYSTEMID chirp, flightlog.replay.sysid) keeps its value: only its
+    # rate-damping level is chosen here
+    fixed = [from_chirp(ident.effectiveness[a]) for a in AXES]
+    for i, axis in enumerate(AXES):
+        if fixed[i]:
+            grid[:, i] = ident.effectiveness[axis].value
     damping_levels = np.array(DAMPING_LEVELS_PER_S)
     ratios = np.full((len(damping_levels), GRID_POINTS, 3), np.inf)
     for j, level in enumerate(damping_levels):
@@ -123,6 +130,12 @@ def refine_effectiveness(ident: IdentifiedVehicle,
             continue
         j = int(np.argmin(np.nanmin(np.where(np.isfinite(y_all), y_all, np.nan), axis=1)))
         y = y_all[j]
+        if fixed[i]:
+            levels = damping_levels[:, i]
+            damping[axis] = Estimate(float(levels[j]), float(levels.min()), float(levels.max()), "1/s", "prior",
+                                     f"the level of the output-error best with the identified effectiveness (levels "
+                                     f"{', '.join(f'{v:g}' for v in levels)})", "not identified")
+            continue
         best = int(np.nanargmin(np.where(np.isfinite(y), y, np.nan)))
         prior = ident.effectiveness[axis]
         logx = np.log(grid[:, i])
