@@ -180,11 +180,6 @@ def sysid_segments(log: FlightLog) -> list[SysIdSegment]:
     return out
 
 
-def _lowpass(values: np.ndarray, fs_hz: float, cutoff_hz: float) -> np.ndarray:
-    sos = butter(4, cutoff_hz, btype="low", fs=fs_hz, output="sos")
-    return sosfiltfilt(sos, values, axis=0)
-
-
 def _bins(grid: np.ndarray, fs: float, x: np.ndarray, y: np.ndarray, window_s: float):
     """Welch cross spectra of ``x`` (the reference) with ``y``: frequencies, S_xy, S_xx, S_yy."""
     nper = int(min(len(grid), max(16, round(window_s * fs))))
@@ -204,7 +199,10 @@ def estimate_from_signals(time_s: np.ndarray, rate_rad_s: np.ndarray, output: np
     and the rate). See the module docstring for the model and the fit.
     """
     t = np.asarray(time_s, dtype=np.float64)
-    if len(t) < 64:
+    rate_rad_s, output, chirp = (np.asarray(v, dtype=np.float64) for v in (rate_rad_s, output, chirp))
+    ok = np.isfinite(t) & np.isfinite(rate_rad_s) & np.isfinite(output) & np.isfinite(chirp)
+    t, rate_rad_s, output, chirp = t[ok], rate_rad_s[ok], output[ok], chirp[ok]
+    if len(t) < 64 or np.any(np.diff(t) <= 0):
         return None
     fs = 1.0 / float(np.median(np.diff(t)))
     grid = t[0] + np.arange(int(math.floor((t[-1] - t[0]) * fs)) + 1) / fs
