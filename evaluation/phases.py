@@ -67,6 +67,10 @@ __all__ = ["PHASE_NAMES", "ENDINGS", "HEIGHT_SOURCES", "PhaseParameters", "Phase
 PHASE_NAMES = ("takeoff", "flight", "land")
 ENDINGS = ("landed", "crash", "disarmed_in_air", "log_end")
 GROUND_VEHICLES = frozenset({"rover", "boat"})
+#: ArduCopter's land detector sets LAND_COMPLETE (EV 18) once its landed conditions have held this
+#: long (LAND_DETECTOR_TRIGGER_SEC, ArduCopter/config.h; land_detector.cpp): contact came at least
+#: that much earlier
+LAND_DETECTOR_TRIGGER_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -539,8 +543,10 @@ def _spans_from_events(log: FlightLog, track: HeightTrack | None, lo: float, hi:
             out.append(AirborneSpan(up, hi, "liftoff (EV 28 NOT_LANDED)", "no LAND_COMPLETE before the end of the "
                                     "interval", False, ground))
         else:
-            out.append(AirborneSpan(up, down, "liftoff (EV 28 NOT_LANDED)", "touchdown (EV 18 LAND_COMPLETE)", True,
-                                    ground))
+            contact = max(up, down - LAND_DETECTOR_TRIGGER_S)
+            out.append(AirborneSpan(up, contact, "liftoff (EV 28 NOT_LANDED)",
+                                    f"touchdown (EV 18 LAND_COMPLETE at {down:.1f} s, less the land detector's "
+                                    f"{LAND_DETECTOR_TRIGGER_S:g} s trigger time)", True, ground))
     return out
 
 

@@ -260,10 +260,11 @@ def test_ground_time_inside_the_phases_is_not_scored():
     log = _flight_log()
     ctun = log.messages["CTUN"]
     t = ctun["time_s"].to_numpy()
-    # after the touchdown (LAND_COMPLETE at 106 s) the target drifts below the ground at 2 m/s
-    ctun["DAlt"] = np.where(t >= 106.0, -2.0 * (t - 106.0), ctun["DAlt"].to_numpy())
+    # after the touchdown (contact at 105 s, where the height reaches the ground; LAND_COMPLETE at
+    # 106 s, the land detector's 1 s later) the target drifts below the ground at 2 m/s
+    ctun["DAlt"] = np.where(t >= 105.0, -2.0 * (t - 105.0), ctun["DAlt"].to_numpy())
     fe = evaluate(log, responses=False).flights[0]
-    assert fe.flight.touchdown_s == pytest.approx(106.0) and fe.phase("land").phase.end_s > 106.5
+    assert fe.flight.touchdown_s == pytest.approx(105.0) and fe.phase("land").phase.end_s > 105.5
     land = fe.phase("land").axis("alt")
     assert land.stats.mean_abs_error == pytest.approx(0.25, abs=1e-6) and land.stats.max_abs_error < 0.3
     assert any(r.startswith("on the ground after the touchdown") for r in land.to_dict()["excluded_reasons"])

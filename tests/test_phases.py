@@ -24,8 +24,9 @@ def profile(t, segments):
 
 
 def one_flight(offset_s=0.0):
-    """Arm 10 s, liftoff 15 s, climb 1 m/s to 10 m at 25 s, hover to 85 s, sink 0.5 m/s to 105 s,
-    EV 18 at 106 s, disarm at 110 s (all shifted by ``offset_s``)."""
+    """Arm 10 s, liftoff 15 s, climb 1 m/s to 10 m at 25 s, hover to 85 s, sink 0.5 m/s to 105 s
+    (contact), EV 18 at 106 s (the land detector's 1 s later), disarm at 110 s (all shifted by
+    ``offset_s``)."""
     o = offset_s
     height = [(o + 0, 0), (o + 15, 0), (o + 25, 10), (o + 85, 10), (o + 105, 0), (o + 120, 0)]
     events = [(o + 10, 10), (o + 15, 28), (o + 106, 18), (o + 110, 11)]
@@ -58,7 +59,7 @@ def check_one(flight, offset_s=0.0, tol=2.0):
     assert ph["flight"][0] == ph["takeoff"][1]
     assert ph["flight"][1] == pytest.approx(o + 85.0, abs=tol)
     assert ph["land"][0] == ph["flight"][1]
-    assert ph["land"][1] == pytest.approx(o + 107.0, abs=0.01)  # 1 s after EV 18
+    assert ph["land"][1] == pytest.approx(o + 106.0, abs=0.01)  # 1 s after the contact, EV 18 less 1 s
 
 
 def test_single_flight_known_phases():
@@ -67,7 +68,7 @@ def test_single_flight_known_phases():
     assert len(flights) == 1
     f = flights[0]
     assert (f.start_s, f.end_s) == (10.0, 110.0)
-    assert f.liftoff_s == 15.0 and f.touchdown_s == 106.0
+    assert f.liftoff_s == 15.0 and f.touchdown_s == 105.0  # the contact: EV 18 less the detector's 1 s
     check_one(f)
     assert "EV 28" in f.phases[0].start_reason and "initial ascent ended" in f.phases[0].end_reason
     assert f.ending == "landed"
@@ -85,8 +86,8 @@ def test_land_detector_chatter():
     assert ph["takeoff"][0] == pytest.approx(13.0, abs=0.01)  # first NOT_LANDED at 14 s
     assert ph["takeoff"][1] == pytest.approx(25.0, abs=2.0)
     assert ph["flight"][1] == pytest.approx(85.0, abs=2.0)
-    assert ph["land"][1] == pytest.approx(106.5 + 1.0, abs=0.01)  # first LAND_COMPLETE after the last NOT_LANDED
-    assert flights[0].touchdown_s == 106.5
+    assert ph["land"][1] == pytest.approx(106.5, abs=0.01)  # first LAND_COMPLETE after the last NOT_LANDED
+    assert flights[0].touchdown_s == 105.5  # ... less the detector's 1 s
 
 
 def test_no_arming_records_uses_airborne_interval():
@@ -94,7 +95,7 @@ def test_no_arming_records_uses_airborne_interval():
     seg = segment_log(build_log(height, events, 120, arming=False))
     assert len(seg.flights) == 1
     f = seg.flights[0]
-    assert f.start_s == pytest.approx(14.0) and f.end_s == pytest.approx(107.0)
+    assert f.start_s == pytest.approx(14.0) and f.end_s == pytest.approx(106.0)
     check_one(f)
     assert any("no arming" in n for n in seg.notes)
 
@@ -133,8 +134,8 @@ def test_two_hops_in_one_armed_interval_are_one_flight_and_merge():
     flights = segment(build_log(height, events, 240))
     assert len(flights) == 1
     (ground,) = flights[0].ground_windows
-    assert (ground.start_s, ground.end_s) == (107.0, 149.0)
-    assert flights[0].liftoff_s == 15.0 and flights[0].touchdown_s == 221.0
+    assert (ground.start_s, ground.end_s) == (106.0, 149.0)  # from 1 s after the contact (EV 18 less 1 s)
+    assert flights[0].liftoff_s == 15.0 and flights[0].touchdown_s == 220.0
     # The same with 4 s on the ground is one flight (ground_merge_s = 10 s).
     height = [(0, 0), (15, 0), (25, 10), (85, 10), (105, 0), (109, 0), (119, 10), (200, 10), (220, 0), (240, 0)]
     events = [(10, 10), (15, 28), (106, 18), (109, 28), (221, 18), (230, 11)]
