@@ -7,13 +7,14 @@ and the output ``u`` (normalised), with the log's gains. ArduPilot's rate PID is
 
     u(t) = P e(t) + I(t) + D e'(t) + FF T(t),   e = T - w,   I(t) = I(t0) + K_i integral_t0^t e
 
-so over a fit stretch ``[t0, t0 + fit_s]`` (the samples there)::
+(``e`` after the PID's input filter, FLTE, where the axis has one) so over a fit stretch
+``[t0, t0 + fit_s]`` (the samples there, averaged over time by trapezoids)::
 
     I(t0) = mean( u - P e - FF T - K_i integral_t0^t e ) - D (e(end) - e(t0)) / (end - t0)
 
-The D term's mean is exact from the stretch's ends whatever the sampling; the filters on e (FLTE,
-FLTD) change the mean little over a stretch of seconds, and the anti-windup (IMAX, motor limits)
-is left out. The integral term is what an average of ``u - P e - FF T`` alone misses: over a
+The D term's time average is exact from the stretch's ends whatever the sampling; its own
+filter (FLTD) changes the mean little over a stretch of seconds, and the anti-windup (IMAX,
+motor limits: a frozen integrator) is left out. The integral term is what an average of ``u - P e - FF T`` alone misses: over a
 manoeuvre the integrator moves while it is averaged. On the three shared logs with PID messages
 (``andy8901``, ``suweipeng``, Erle-Brain3; one start per second of every replay window) the roll
 and pitch integrators come out within 0.0009-0.0019 rms (normalised output) of the logged ones,
@@ -46,11 +47,26 @@ def estimated_rate_integrators(rec: RecordedSignals, gains: AsFlownGains, start_
         return None
     th = t[head]
     target = np.column_stack([rec.rate_targets.at(th, i) for i in range(3)])
-    error = target - rec.rates.values[head]
+    error = _input_filtered(th, target - rec.rates.values[head], gains.rat_flte_hz)
     output = np.column_stack([rec.rate_outputs.at(th, i) for i in range(3)])
     # the integral of e from the stretch's first sample (trapezoids between samples)
     integral = np.vstack([np.zeros(3), np.cumsum(0.5 * (error[1:] + error[:-1]) * np.diff(th)[:, None], axis=0)])
-    d_mean = (error[-1] - error[0]) / (th[-1] - th[0])
+    span = th[-1] - th[0]
+    d_mean = (error[-1] - error[0]) / span
     rest = (output - error * np.asarray(gains.rat_p) - target * np.asarray(gains.rat_ff)
             - integral * np.asarray(gains.rat_i))
-    return rest.mean(axis=0) - np.asarray(gains.rat_d) * d_mean
+    # the time average (trapezoids: the D term's mean is then exact for any sampling)
+    average = (0.5 * (rest[1:] + rest[:-1]) * np.diff(th)[:, None]).sum(axis=0) / span
+    return average - np.asarray(gains.rat_d) * d_mean
+
+
+def _input_filtered(time_s: np.ndarray, error: np.ndarray, cutoff_hz) -> np.ndarray:
+    """The rate error through the PID's first-order input filter (FLTE; 3.x's yaw input filter)
+    where the axis has one, stepped over the samples' own intervals from the first sample."""
+    out = np.array(error, dtype=np.float64, copy=True)
+    for axis, hz in enumerate(cutoff_hz):
+        if hz and hz > 0:
+            alpha = 1.0 - np.exp(-2.0 * np.pi * float(hz) * np.diff(time_s))
+            for k in range(1, len(time_s)):
+                out[k, axis] = out[k - 1, axis] + alpha[k - 1] * (error[k, axis] - out[k - 1, axis])
+    return out

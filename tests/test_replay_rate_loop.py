@@ -106,7 +106,12 @@ def test_rate_integrators_are_estimated_with_their_own_evolution():
     from flightlog.replay.recorded import Channel, RecordedSignals
     from flightlog.replay.warm_start import estimated_rate_integrators
 
-    g = as_flown_gains(PARAMS_3_4)
+    import dataclasses
+
+    from flightlog.replay.warm_start import _input_filtered
+
+    # the analytic PID here has no input filter (the yaw FLTE is checked on its own below)
+    g = dataclasses.replace(as_flown_gains(PARAMS_3_4), rat_flte_hz=(0.0, 0.0, 0.0))
     t = np.arange(20.0, 30.0, 0.1)
     i0 = np.array([0.03, -0.04, 0.01])
     phase = np.array([0.0, 1.0, 2.0])
@@ -127,6 +132,14 @@ def test_rate_integrators_are_estimated_with_their_own_evolution():
     assert np.max(np.abs(before - truth)) > 10 * 2e-4
     # a stretch with one sample cannot be fitted
     assert estimated_rate_integrators(rec, g, 29.95, 30.0) is None
+    # the input filter (FLTE) on irregular samples: a step through 1 - exp(-t / tau) exactly
+    ts = np.array([0.0, 0.05, 0.2, 0.21, 0.5, 1.0])
+    step = np.ones((len(ts), 3))
+    step[0] = 0.0
+    filtered = _input_filtered(ts, step, (0.0, 0.0, 2.5))
+    assert filtered[:, 0] == pytest.approx(step[:, 0])
+    tau = 1.0 / (2 * np.pi * 2.5)
+    assert filtered[1:, 2] == pytest.approx(1.0 - np.exp(-(ts[1:] - ts[0]) / tau))
 
 
 def test_pid_integrators_are_read_per_normalised_output_unit():
