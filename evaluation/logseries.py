@@ -182,6 +182,13 @@ def values(frame: pd.DataFrame, column: str) -> np.ndarray:
     return frame[column].to_numpy(dtype=np.float64)
 
 
+def mean_or_nan(x: np.ndarray) -> float:
+    """Mean of the finite values of ``x`` (NaN, without numpy's empty-slice warning, when none)."""
+    x = np.asarray(x, dtype=np.float64)
+    x = x[np.isfinite(x)]
+    return float(x.mean()) if x.size else float("nan")
+
+
 def percentile_or_nan(x: np.ndarray, q: float) -> float:
     """``q``-th percentile of the finite values of ``x`` (NaN when none)."""
     x = np.asarray(x, dtype=np.float64)

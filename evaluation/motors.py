@@ -47,7 +47,7 @@ import numpy as np
 import pandas as pd
 
 from flightlog import ardupilot
-from flightlog.evaluation.logseries import clean_dict, frame_of, logged_rate_hz, percentile_or_nan, rows_between, values
+from flightlog.evaluation.logseries import clean_dict, frame_of, logged_rate_hz, mean_or_nan, percentile_or_nan, rows_between, values
 from flightlog.log import FlightLog
 
 #: FRAME_CLASS -> number of motors (ArduCopter's AP_Motors_Class::motor_frame_class)
@@ -314,12 +314,6 @@ def hover_throttle(log: FlightLog, start_s: float, end_s: float, linearised: boo
     return HoverThrottle(median, learned, param, pname, twr, source, note)
 
 
-
-def _finite_mean(values: np.ndarray) -> float:
-    """Mean of the finite values; NaN (without numpy's empty-slice warning) when there are none."""
-    finite = values[np.isfinite(values)]
-    return float(finite.mean()) if finite.size else float("nan")
-
 def motors(log: FlightLog, start_s: float, end_s: float) -> Motors:
     """Motor outputs of ``log`` over ``[start_s, end_s]`` (s since boot); see the module docstring."""
     lo, hi, range_source = ardupilot.motor_pwm_range(log.params)
@@ -380,11 +374,11 @@ def motors(log: FlightLog, start_s: float, end_s: float) -> Motors:
         at_min = v <= bottom + 1.0
         any_max |= at_max
         any_min |= at_min
-        thrust = _finite_mean(thrust_from_pwm(v, lo, hi, spin_min, spin_max, expo)) if linearised else None
-        level.append(thrust if linearised else _finite_mean(v) - bottom)
+        thrust = mean_or_nan(thrust_from_pwm(v, lo, hi, spin_min, spin_max, expo)) if linearised else None
+        level.append(thrust if linearised else mean_or_nan(v) - bottom)
         finite = v[np.isfinite(v)]
         stats.append(MotorStats(m, out, columns[out], int(finite.size),
-                                float(finite.mean()) if finite.size else float("nan"),
+                                mean_or_nan(finite),
                                 float(finite.min()) if finite.size else float("nan"),
                                 float(finite.max()) if finite.size else float("nan"), percentile_or_nan(finite, 95),
                                 float(dt[at_max].sum()), float(dt[at_min].sum()), thrust))

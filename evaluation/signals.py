@@ -716,15 +716,20 @@ def _hold_onto(t_src: np.ndarray, v_src: np.ndarray, t_dst: np.ndarray, max_gap_
     return out, have
 
 
-def mode_mask(log: FlightLog, time_s: np.ndarray, modes: frozenset[int] | tuple[int, ...]) -> np.ndarray:
-    """Samples taken while one of the mode numbers ``modes`` was in force (the last mode lasts to
-    the end; a mode logged by name only is numbered as a copter mode)."""
-    out = np.zeros(time_s.shape, dtype=bool)
+def mode_intervals(log: FlightLog, modes: frozenset[int] | tuple[int, ...]) -> list[tuple[float, float]]:
+    """``(start_s, end_s)`` of each stretch in which one of the mode numbers ``modes`` was in
+    force (:func:`mode_changes`; the last mode lasts to the end, ``inf``; a mode logged by name
+    only is numbered as a copter mode)."""
     changes = mode_changes(log)
-    for k, (t, number, _) in enumerate(changes):
-        if number is not None and number in modes:
-            t_next = changes[k + 1][0] if k + 1 < len(changes) else np.inf  # the last mode lasts to the end
-            out |= (time_s >= t) & (time_s < t_next)
+    return [(t, changes[k + 1][0] if k + 1 < len(changes) else np.inf)
+            for k, (t, number, _) in enumerate(changes) if number is not None and number in modes]
+
+
+def mode_mask(log: FlightLog, time_s: np.ndarray, modes: frozenset[int] | tuple[int, ...]) -> np.ndarray:
+    """Samples taken while one of the mode numbers ``modes`` was in force (:func:`mode_intervals`)."""
+    out = np.zeros(time_s.shape, dtype=bool)
+    for start, end in mode_intervals(log, modes):
+        out |= (time_s >= start) & (time_s < end)
     return out
 
 

@@ -183,7 +183,7 @@ def _phase_count(pe, present) -> str:
     if best is None:
         return f"{pe.phase.name} 0"
     text = f"{pe.phase.name} {best.n}"
-    if best.n and best.coverage == best.coverage and best.coverage < PARTIAL_COVERAGE:
+    if best.n and math.isfinite(best.coverage) and best.coverage < PARTIAL_COVERAGE:
         text += f" ({best.coverage * 100:.0f} % of the phase; the rest: {_main_exclusion(best)})"
     return text
 

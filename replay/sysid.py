@@ -49,6 +49,7 @@ from typing import Sequence
 import numpy as np
 from scipy.signal import csd, welch
 
+from flightlog.evaluation.signals import mode_intervals
 from flightlog.log import FlightLog
 from flightlog.replay.identify import Estimate, IdentifiedVehicle
 from flightlog.replay.recorded import RecordedSignals
@@ -138,14 +139,17 @@ class SysIdEstimate:
     motor_lag_s: float
     lag_low_s: float
     lag_high_s: float
-    rate_damping_per_s: float
     coherence: float
     band_hz: tuple[float, float]
     bins: int
     n: int
     claimed: bool
-    lag_claimed: bool
     why: str = ""
+
+    @property
+    def lag_claimed(self) -> bool:
+        """The motor lag is claimed with the effectiveness (its bounds are part of the claim)."""
+        return self.claimed
 
     def describe(self) -> str:
         return (f"{self.segment.describe()}: frequency response against the logged chirp (SIDD.Targ), "
@@ -153,15 +157,6 @@ class SysIdEstimate:
                 f"{self.coherence ** 2:.2f}), {self.n} samples; B {self.effectiveness_rad_s2:.3g} rad/s^2 "
                 f"[{self.low_rad_s2:.3g}, {self.high_rad_s2:.3g}] (10th-90th percentile over the frequencies), "
                 f"motor lag {self.motor_lag_s * 1000:.0f} ms [{self.lag_low_s * 1000:.0f}, {self.lag_high_s * 1000:.0f}]")
-
-
-def _systemid_intervals(log: FlightLog) -> list[tuple[float, float]]:
-    modes = sorted(log.modes, key=lambda m: m.time_s)
-    out = []
-    for i, m in enumerate(modes):
-        if m.number == SYSTEMID_MODE or m.name == "SYSTEMID":
-            out.append((m.time_s, modes[i + 1].time_s if i + 1 < len(modes) else math.inf))
-    return out
 
 
 def _setting(row, name: str) -> float:
@@ -199,9 +194,9 @@ def sysid_segments(log: FlightLog) -> list[SysIdSegment]:
     setup_t = setups["time_s"].to_numpy(dtype=np.float64) if setups is not None else np.zeros(0)
     cut = (np.diff(t) > SEGMENT_GAP_S) | (np.diff(wave_t) < 0)
     cut |= np.searchsorted(setup_t, t[1:], side="right") > np.searchsorted(setup_t, t[:-1], side="right")
-    stops = sorted(x.time_s for x in log.texts if x.text.startswith(STOP_TEXTS))
     stop_text = {x.time_s: x.text for x in log.texts if x.text.startswith(STOP_TEXTS)}
-    modes = _systemid_intervals(log)
+    stops = sorted(stop_text)
+    modes = mode_intervals(log, (SYSTEMID_MODE,))
     out = []
     for part in np.split(np.arange(len(t)), np.nonzero(cut)[0] + 1):
         active = part[z[part] != 0.0]
@@ -297,7 +292,7 @@ def estimate_from_signals(time_s: np.ndarray, rate_rad_s: np.ndarray, output: np
 
 def _unclaimed(segment: SysIdSegment, why: str, n: int = 0) -> SysIdEstimate:
     nan = math.nan
-    return SysIdEstimate(segment, nan, nan, nan, nan, nan, nan, nan, nan, (nan, nan), 0, n, False, False, why)
+    return SysIdEstimate(segment, nan, nan, nan, nan, nan, nan, nan, (nan, nan), 0, n, False, why)
 
 
 def identify_segment(rec: RecordedSignals, segment: SysIdSegment) -> SysIdEstimate | None:
@@ -333,7 +328,7 @@ def identify_segment(rec: RecordedSignals, segment: SysIdSegment) -> SysIdEstima
     found = estimate_from_signals(ts, rate, output, segment.chirp, segment.f_start_hz, segment.f_stop_hz)
     if isinstance(found, str):
         return _unclaimed(segment, found + rate_note, len(ts))
-    b, tau, a = found["B"], found["tau"], found["a"]
+    b, tau = found["B"], found["tau"]
     per_bin = found["per_bin_B"]
     p10, p90 = (float(v) for v in np.percentile(per_bin, [10, 90]))
     why = []
@@ -348,9 +343,9 @@ def identify_segment(rec: RecordedSignals, segment: SysIdSegment) -> SysIdEstima
     claimed = not why
     low, high = min(p10, b / (1.0 + MIN_REL_RANGE)), max(p90, b * (1.0 + MIN_REL_RANGE))
     lag_half = max(LAG_REL_RANGE * abs(tau), LAG_MIN_RANGE_S)
-    return SysIdEstimate(segment, b, low, high, tau, max(0.0, tau - lag_half), tau + lag_half, a, found["strength"],
+    return SysIdEstimate(segment, b, low, high, tau, max(0.0, tau - lag_half), tau + lag_half, found["strength"],
                          (float(found["freq_hz"].min()), float(found["freq_hz"].max())), len(per_bin),
-                         found["n"], claimed, claimed, "; ".join(why) + (rate_note if why else ""))
+                         found["n"], claimed, "; ".join(why) + (rate_note if why else ""))
 
 
 def from_chirp(est: Estimate) -> bool:

@@ -34,15 +34,15 @@ RATE_INTEGRATOR_FIT_S = 2.0
 
 
 def estimated_rate_integrators(rec: RecordedSignals, gains: AsFlownGains, start_s: float,
-                               end_s: float) -> np.ndarray | None:
+                               end_s: float, fit_s: float = RATE_INTEGRATOR_FIT_S) -> np.ndarray | None:
     """The rate PIDs' integrators (roll, pitch, yaw; normalised output units) at ``start_s``,
-    estimated from RATE over ``[start_s, min(end_s, start_s + RATE_INTEGRATOR_FIT_S)]`` by the
+    estimated from RATE over ``[start_s, min(end_s, start_s + fit_s)]`` by the
     module docstring's formula; None without rates, rate targets and outputs, or with fewer than
     two samples there."""
     if rec.rates is None or rec.rate_targets is None or rec.rate_outputs is None:
         return None
     t = rec.rates.time_s
-    head = (t >= start_s) & (t <= min(end_s, start_s + RATE_INTEGRATOR_FIT_S))
+    head = (t >= start_s) & (t <= min(end_s, start_s + fit_s))
     if head.sum() < 2:
         return None
     th = t[head]

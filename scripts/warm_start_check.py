@@ -62,17 +62,12 @@ def main(argv: list[str] | None = None) -> int:
         if logged is None or not result.references:
             continue
         truth, old, new = [], [], {f: [] for f in FITS_S}
-        saved = warm_start.RATE_INTEGRATOR_FIT_S
-        try:
-            for ref in result.references:
-                for start in np.arange(ref.start_s, ref.end_s - max(FITS_S), 1.0):
-                    truth.append([float(logged.at(np.array([start]), i)[0]) for i in range(3)])
-                    old.append(_average_estimate(rec, result.gains, start))
-                    for fit in FITS_S:
-                        warm_start.RATE_INTEGRATOR_FIT_S = fit
-                        new[fit].append(warm_start.estimated_rate_integrators(rec, result.gains, start, ref.end_s))
-        finally:
-            warm_start.RATE_INTEGRATOR_FIT_S = saved
+        for ref in result.references:
+            for start in np.arange(ref.start_s, ref.end_s - max(FITS_S), 1.0):
+                truth.append([float(logged.at(np.array([start]), i)[0]) for i in range(3)])
+                old.append(_average_estimate(rec, result.gains, start))
+                for fit in FITS_S:
+                    new[fit].append(warm_start.estimated_rate_integrators(rec, result.gains, start, ref.end_s, fit))
         if not truth:
             continue
         truth_a = np.array(truth)

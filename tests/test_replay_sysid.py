@@ -213,7 +213,7 @@ def test_a_claimed_chirp_identifies_its_axis_and_output_error_keeps_it():
 
     t, gyro, out, z, raw = _fly("mixer", 1)
     good = identify_segment(_recorded(t, gyro, out), _segment(t, z, "mixer", 10, raw))
-    slow = dataclasses_replace(good, claimed=False, lag_claimed=False, why="RATE logged at 10 Hz during the chirp")
+    slow = dataclasses_replace(good, claimed=False, why="RATE logged at 10 Hz during the chirp")
     ident = with_sysid(_ident(), [good, slow])
     roll = ident.effectiveness["roll"]
     assert roll.provenance == "identified" and roll.value == good.effectiveness_rad_s2 and "SYSTEMID" in roll.source
